@@ -7,6 +7,8 @@ The public contract is small::
     ev.itae, ev.energy, ev.stable
 """
 
+from fosp_utils.export import export_design
+from fosp_utils.identify import Identification, identify
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
@@ -24,5 +26,8 @@ __all__ = [
     "simulate",
     "check_stability",
     "StabilityResult",
+    "identify",
+    "Identification",
+    "export_design",
 ]
 __version__ = "0.1.0"

@@ -20,6 +20,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from fosp_utils import cli_export, cli_identify
+
 __all__ = ["main", "build_parser", "COMMANDS"]
 
 
@@ -115,6 +117,8 @@ def _run_sweep(args: argparse.Namespace) -> int:
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None],
                           Callable[[argparse.Namespace], int]]] = {
     "sweep": (_add_sweep, _run_sweep),
+    "identify": (cli_identify.add_arguments, cli_identify.run),
+    "export": (cli_export.add_arguments, cli_export.run),
 }
 
 
@@ -128,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)"}
+COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)",
+                "identify": cli_identify.HELP, "export": cli_export.HELP}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
