@@ -83,8 +83,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="rational approximation of the fractional factors (default fit)")
     p.add_argument("--order", type=int, default=None, metavar="N",
                    help="approximation order (default: 2 pairs/decade for fit, N=5 for oustaloup)")
-    p.add_argument("--discretisation", choices=DISCRETISATIONS, default="matched",
-                   help="map of each continuous factor to z (default matched)")
+    p.add_argument("--discretisation", choices=DISCRETISATIONS, default="tustin",
+                   help="map of each continuous factor to z (default tustin)")
     p.add_argument("--u-min", type=float, default=None, metavar="U",
                    help="actuator lower limit (default none)")
     p.add_argument("--u-max", type=float, default=None, metavar="U",

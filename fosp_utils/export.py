@@ -24,30 +24,40 @@ lower edge 1e-4 rad/s is an order of magnitude below the inverse of the
 paper's horizon (the approximation module measured < 0.01 % ITAE change from
 moving it between 1e-5 and 1e-3).
 
-Discretisation: matched poles and zeros
----------------------------------------
-Every continuous first-order factor is mapped on its own:
+Discretisation: each first-order factor on its own
+---------------------------------------------------
+The approximation is a cascade of real first-order factors, and each is
+mapped to ``z`` on its own, so every root stays exact to rounding and
+:func:`scipy.signal.zpk2sos` only has to pair them (no polynomial of high
+degree is ever formed). Two maps are offered:
 
-* ``(s - c)/(s - p)`` -> ``k (z - e^{c dt})/(z - e^{p dt})`` with ``k``
-  matching the factor's DC gain ``c/p``;
-* the integrator factor ``(s + a)/s`` -> ``k (z - e^{-a dt})/(z - 1)`` with
-  ``k = a dt / (1 - e^{-a dt})``, i.e. the integral gain ``a`` is met exactly
-  (``a dt/(z - 1)`` is the exact ZOH equivalent of ``a/s``): the pole stays at
-  ``z = 1`` exactly, so the loop keeps zero offset under a load step;
-* the lag ``1/(s - p)`` -> ``k (z + 1)/(z - e^{p dt})`` (its zero at infinity
-  goes to ``z = -1``, the classical matched rule) with the DC gain met.
+``"tustin"`` (default)
+    ``s = (2/dt)(z - 1)/(z + 1)`` applied to each factor: ``(s - c)/(s - p)``
+    keeps its DC gain, ``1/(s - p)`` gets a zero at ``z = -1``, and the
+    integrator ``(s + a)/s`` becomes ``(1 + a dt/2)(z - q)/(z - 1)`` with
+    ``q = (1 - a dt/2)/(1 + a dt/2)``: the pole stays at ``z = 1`` exactly and
+    the integral gain is exactly ``a`` (trapezoidal integration), so the loop
+    keeps zero offset under a load step.
+``"matched"``
+    Matched poles and zeros, ``c -> e^{c dt}``, ``p -> e^{p dt}``, each factor's
+    DC gain kept, zeros at infinity to ``z = -1``; the integrator becomes
+    ``k (z - e^{-a dt})/(z - 1)`` with ``k = a dt/(1 - e^{-a dt})`` (the exact
+    ZOH integral gain).
 
-Why matched and not Tustin (``method="tustin"`` is available for comparison):
-the approximation places pole-zero pairs up to ``wh``; Tustin folds poles near
-or above the Nyquist frequency onto ``z ~ -1``, where they ring at half the
-sample rate, while the matched map sends them towards ``z = 0`` and keeps
-their (flat) gain below Nyquist. Not exact ZOH of each whole block either:
-ZOH of a cascade is not the cascade of ZOHs, and computing the zeros of a
-30-state ZOH equivalent is ill-conditioned, whereas the matched map keeps
-each root exact to rounding. The DC gain of each lag block equals its ``K``
-to rounding, and the integrator is exact. :func:`scipy.signal.zpk2sos` pairs
-the mapped roots into sections; the integrator is kept as ``Gc``'s *last*,
-first-order section so the anti-windup rule below can act on it.
+Why Tustin: both keep the integrator and the DC gains exact; measured
+against the exact loop on the paper's plant, the Tustin export was closer at
+every sample time tried (for kp=0.5, ki=0.02, lam=1.2, chi=0.8, ITAE +0.068 %
+against +0.108 % at dt = T/100 = 0.2 s, +0.73 % against +1.15 % at 2 s; see
+the README). Tustin folds poles above the Nyquist frequency onto ``z ~ -1``,
+where they could ring at half the sample rate; the default band stops at
+Nyquist, so there are none, and even with ``wh = 1e3`` rad/s no alternation
+of ``u`` was seen (the fast pairs of ``Gp1`` and ``Gp2`` nearly cancel). Exact
+ZOH of each whole block was not used: ZOH of a cascade is not the cascade of
+ZOHs, and the zeros of a 30-state ZOH equivalent are ill-conditioned to
+compute. The integrator is kept as ``Gc``'s *last*, first-order section so
+the anti-windup rule below can act on it. The slowest pairs sit within about
+``wb dt`` of ``z = 1``: implement the sections in 64-bit floating point
+(LREAL), not 32-bit REAL.
 
 Running the sections (transposed direct form II)
 ------------------------------------------------
@@ -120,9 +130,11 @@ __all__ = [
 
 SCHEMA = "fosp_utils.export/controller"
 SCHEMA_VERSION = 1
-DISCRETISATIONS = ("matched", "tustin")
+DISCRETISATIONS = ("tustin", "matched")
 #: Finest controller-independent grid: the plant is simulated at dt/m <= this.
 _MAX_GRID = 1.0 / 8.0
+#: |y| beyond this means the sampled loop diverges.
+_BLOW_UP = 1e9
 
 
 @dataclass(frozen=True)
@@ -255,7 +267,7 @@ def export_settings(dt: float, wb: float = 1e-4, wh: float | None = None,
 
 def export_design(kp: float, ki: float, lam: float, chi: float, model: Plant, dt: float,
                   settings: ApproxSettings | None = None,
-                  discretisation: str = "matched") -> ExportedController:
+                  discretisation: str = "tustin") -> ExportedController:
     """Discrete-time ``Gc``, ``Gp1``, ``Gp2`` of one design at sample time ``dt``.
 
     Parameters
@@ -269,7 +281,7 @@ def export_design(kp: float, ki: float, lam: float, chi: float, model: Plant, dt
     settings : ApproxSettings or None
         Continuous approximation; ``None`` is :func:`export_settings` ``(dt)``.
     discretisation : str
-        ``"matched"`` (default) or ``"tustin"``; see the module docstring.
+        ``"tustin"`` (default) or ``"matched"``; see the module docstring.
 
     Returns
     -------
@@ -360,7 +372,7 @@ def sampled_scenario(dt: float, scenario: Scenario = PAPER_SCENARIO) -> Scenario
 
 def simulate_sampled(ctrl: ExportedController, plant: Plant | None = None,
                      scenario: Scenario = PAPER_SCENARIO, u_min: float = -math.inf,
-                     u_max: float = math.inf) -> SampledResponse:
+                     u_max: float = math.inf, anti_windup: bool = True) -> SampledResponse:
     """Simulate the exported controller on a continuous plant with a ZOH input.
 
     Parameters
@@ -376,6 +388,9 @@ def simulate_sampled(ctrl: ExportedController, plant: Plant | None = None,
     u_min, u_max : float
         Actuator limits on the controller output; the disturbance is added
         after the actuator.
+    anti_windup : bool
+        Apply the velocity-form rule of the module docstring (default). False
+        only clamps the plant input, to measure what the rule buys.
 
     Returns
     -------
@@ -424,12 +439,17 @@ def simulate_sampled(ctrl: ExportedController, plant: Plant | None = None,
             v, _ = g1.step(ua)
             w, _ = g2.step(v)
             _, last_in = gc.step(r - y_meas - (v - w))
-            if limited:
+            if limited and anti_windup:
                 gc.track(last_in, ua)
         ys[i] = float(Cv @ x) + D * (ua + d_all[i])
         us[i] = ua
         ucs[i] = uc
+        if not abs(ys[i]) < _BLOW_UP:  # an unstable sampled loop: stop before overflow
+            ys[i:] = us[i:] = ucs[i:] = np.nan
+            break
         x = Ad @ x + Bd * (ua + d_all[i])
+    if np.isnan(ys[-1]):
+        return SampledResponse(t, ys, us, ucs, math.inf, math.inf, n_sat / n_samples)
     itae = float(np.trapezoid(t * np.abs(r_all - ys), t))
     energy = float(h * np.sum(us[:-1] ** 2))
     return SampledResponse(t, ys, us, ucs, itae, energy, n_sat / n_samples)
@@ -466,8 +486,7 @@ def deviation_report(ctrl: ExportedController, plant: Plant | None = None,
         }
 
     free = simulate_sampled(ctrl, plant, scenario)
-    if not np.all(np.isfinite(free.y)) or np.max(np.abs(free.y)) > 1e6 * max(1.0, abs(sc.r),
-                                                                             abs(sc.d)):
+    if not math.isfinite(free.itae):
         raise ValueError(f"the sampled loop is unstable at dt = {ctrl.dt}; choose a smaller dt")
     out["sampled"] = compare(free)
     if math.isfinite(u_min) or math.isfinite(u_max):
