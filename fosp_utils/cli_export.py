@@ -142,8 +142,10 @@ def _run(args: argparse.Namespace) -> int:
             f"{100 * s['energy_rel']:+.3f} %, max |dy| {s['max_abs_dy']:.3g}")
     if "limited" in report:
         lim = report["limited"]
+        raw = report["limited_without_anti_windup"]
         line += (f"; with limits: ITAE {lim['itae']:.6g}, energy {lim['energy']:.6g}, "
-                 f"saturated {100 * lim['saturated_fraction']:.1f} % of samples")
+                 f"saturated {100 * lim['saturated_fraction']:.2g} % of samples "
+                 f"(clamp without anti-windup: ITAE {raw['itae']:.6g})")
     print(line, file=sys.stderr)
     return 0
 

@@ -45,17 +45,19 @@ degree is ever formed). Two maps are offered:
     ZOH integral gain).
 
 Why Tustin: both keep the integrator and the DC gains exact; measured
-against the exact loop on the paper's plant, the Tustin export was closer at
-every sample time tried (for kp=0.5, ki=0.02, lam=1.2, chi=0.8, ITAE +0.068 %
-against +0.108 % at dt = T/100 = 0.2 s, +0.73 % against +1.15 % at 2 s; see
-the README). Tustin folds poles above the Nyquist frequency onto ``z ~ -1``,
-where they could ring at half the sample rate; the default band stops at
-Nyquist, so there are none, and even with ``wh = 1e3`` rad/s no alternation
-of ``u`` was seen (the fast pairs of ``Gp1`` and ``Gp2`` nearly cancel). Exact
-ZOH of each whole block was not used: ZOH of a cascade is not the cascade of
-ZOHs, and the zeros of a 30-state ZOH equivalent are ill-conditioned to
-compute. The integrator is kept as ``Gc``'s *last*, first-order section so
-the anti-windup rule below can act on it. The slowest pairs sit within about
+against the exact loop on the paper's plant at dt from 0.05 to 2 s, the
+Tustin export was closer in energy and largest output deviation every time,
+and in ITAE in all but one case (for kp=0.5, ki=0.02, lam=1.2, chi=0.8, ITAE
++0.068 % against +0.108 % at dt = T/100 = 0.2 s, +0.73 % against +1.15 % at
+2 s; for 1.5, 0.08, 1.2, 0.8 at 0.2 s, +0.020 % against +0.018 %). Tustin
+folds poles above the Nyquist frequency onto ``z ~ -1``, where they could
+ring at half the sample rate; the default band stops at Nyquist, so there
+are none, and even with ``wh = 1e3`` rad/s no alternation of ``u`` was seen
+(the fast pairs of ``Gp1`` and ``Gp2`` nearly cancel). Exact ZOH of each
+whole block was not used: ZOH of a cascade is not the cascade of ZOHs, and
+the zeros of a 30-state ZOH equivalent are ill-conditioned to compute. The
+integrator is kept as ``Gc``'s *last*, first-order section so the
+anti-windup rule below can act on it. The slowest pairs sit within about
 ``wb dt`` of ``z = 1``: implement the sections in 64-bit floating point
 (LREAL), not 32-bit REAL.
 
@@ -463,7 +465,9 @@ def deviation_report(ctrl: ExportedController, plant: Plant | None = None,
     Returns a dict with ``"exact"``, ``"sampled"`` (no limits) and, when a
     limit is finite, ``"limited"``: each ``{"itae", "energy"}``, the sampled
     ones with ``"max_abs_dy"`` (largest ``|y_sampled - y_exact|`` on the plant
-    grid) and ``"itae_rel"``, ``"energy_rel"`` (relative to exact).
+    grid) and ``"itae_rel"``, ``"energy_rel"`` (relative to exact);
+    ``"limited_without_anti_windup"`` is the same clamped loop without the
+    anti-windup rule, for comparison. ``"grid"`` is the plant's simulation step.
     """
     from fosp_utils.simulate import simulate
 
@@ -493,6 +497,9 @@ def deviation_report(ctrl: ExportedController, plant: Plant | None = None,
         lim = simulate_sampled(ctrl, plant, scenario, u_min, u_max)
         out["limited"] = {**compare(lim), "u_min": _num(u_min), "u_max": _num(u_max),
                           "saturated_fraction": lim.saturated}
+        raw = simulate_sampled(ctrl, plant, scenario, u_min, u_max, anti_windup=False)
+        out["limited_without_anti_windup"] = {**compare(raw),
+                                              "saturated_fraction": raw.saturated}
     return out
 
 

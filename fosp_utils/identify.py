@@ -44,7 +44,7 @@ strongly correlated: a higher order with a shorter time constant and a
 shorter dead time gives almost the same response, so the correlation matrix
 is returned as well (``corr``). For ``2 e^{-8 s}/(12 s + 1)**3.6`` sampled
 every 0.5 s for 300 s they are ``corr(T, n) = -0.98``, ``corr(n, L) = -0.98``
-and ``corr(T, L) = +0.92``: the marginal standard error of one of them is
+and ``corr(T, L) = +0.93``: the marginal standard error of one of them is
 several times what it would be with the others known. A Monte Carlo of 120
 noise draws in the tests reproduces both the spread (within 7 % of the
 reported standard errors) and these correlations.
