@@ -16,7 +16,8 @@ Step detection
 --------------
 ``u`` must hold one step, possibly with noise: the split index maximising the
 two-sample contrast ``|mean(u[k:]) - mean(u[:k])| sqrt(k (N - k))`` is the
-step, ``A`` is the difference of the medians of ``u`` on either side, and
+step, ``A`` is the difference of the means of ``u`` on either side (its
+standard error from the scatter of ``u`` is added to ``K_se``), and
 ``t0`` is the time of the first sample at the new level (the logger is assumed
 to record the input it applies). If the two-level model leaves an RMS misfit
 of ``u`` above 10 % of ``|A|`` (a ramp, several steps), the data are rejected.
@@ -143,7 +144,7 @@ def _as_vector(name: str, v: ArrayLike) -> NDArray[np.float64]:
     return a
 
 
-def _find_step(u: NDArray) -> tuple[int, float]:
+def _find_step(u: NDArray) -> tuple[int, float, float]:
     N = u.size
     if np.ptp(u) == 0.0:
         raise ValueError("u is flat: the input never changes, so there is no step to identify from")
@@ -153,8 +154,8 @@ def _find_step(u: NDArray) -> tuple[int, float]:
     right = (c[-1] - c[:-1]) / (N - k)
     score = np.abs(right - left) * np.sqrt(k * (N - k))
     j = int(k[np.argmax(score)])
-    A = float(np.median(u[j:]) - np.median(u[:j]))
-    fitted = np.where(np.arange(N) < j, np.median(u[:j]), np.median(u[j:]))
+    A = float(np.mean(u[j:]) - np.mean(u[:j]))
+    fitted = np.where(np.arange(N) < j, np.mean(u[:j]), np.mean(u[j:]))
     misfit = float(np.sqrt(np.mean((u - fitted) ** 2)))
     if A == 0.0 or misfit > 0.1 * abs(A):
         raise ValueError(
@@ -164,7 +165,9 @@ def _find_step(u: NDArray) -> tuple[int, float]:
     if N - j < MIN_ROWS // 2:
         raise ValueError(f"no step: the input changes only {N - j} rows before the end of the "
                          f"record (need at least {MIN_ROWS // 2} rows after the step)")
-    return j, A
+    # Noise on the recorded u makes A uncertain, and K = (K A)/A inherits it.
+    sigma_u = float(np.sqrt(np.sum((u - fitted) ** 2) / max(N - 2, 1)))
+    return j, A, sigma_u * math.sqrt(1.0 / j + 1.0 / (N - j))
 
 
 def _moments(tt: NDArray, s: NDArray) -> tuple[float, float]:
@@ -227,7 +230,7 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
     if np.any(dtv <= 0):
         i = int(np.flatnonzero(dtv <= 0)[0]) + 1
         raise ValueError(f"t must be strictly increasing; it is not at row {i} (t = {t[i]!r})")
-    j, A = _find_step(u)
+    j, A, A_se = _find_step(u)
     t0 = float(t[j])
 
     # Moment-based starting values (module docstring).
@@ -310,6 +313,7 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
         for b in range(a + 1, p.size):
             corr[f"{names[a]},{names[b]}"] = float(cov[a, b] / (se[a] * se[b]))
     y0, K, T, n, L = unpack(p)
+    se[1] = math.hypot(se[1], K * A_se / A)
     if abs(K) < 2.0 * se[1]:
         raise ValueError(f"the fit did not converge: the gain K = {K:.3g} is not distinguishable "
                          f"from 0 (se {se[1]:.3g}); y shows no clear response to the step")

@@ -98,6 +98,33 @@ def test_standard_errors_are_honest_by_monte_carlo():
     assert observed < -0.9 and abs(np.mean(corr_nt) - observed) < 0.05
 
 
+def test_noise_on_u_enters_the_gain_error():
+    """A noisy recorded u makes the step amplitude, hence K, uncertain; K_se says so."""
+    t, u_clean, y_clean = synthetic(-3.0, 40.0, 2.2, 15.0, t_end=900.0)
+    rng = np.random.default_rng(11)
+    K, K_se = [], []
+    for _ in range(60):
+        r = identify(t, u_clean + rng.normal(0.0, 0.01, t.size),
+                     y_clean + rng.normal(0.0, 0.01, t.size))
+        K.append(r.K)
+        K_se.append(r.K_se)
+    ratio = np.std(K, ddof=1) / np.mean(K_se)
+    assert 0.7 < ratio < 1.35, ratio
+
+
+@pytest.mark.parametrize("K,T,n,L,t_end", [
+    (1.0, 5.0, 3.0, 50.0, 300.0),   # dead time dominant
+    (1.0, 2.0, 12.0, 0.0, 200.0),   # high order, fitted with a free dead time
+    (1.0, 20.0, 4.0, 0.0, 120.0),   # record ends before the response settles
+])
+def test_hard_cases_lie_within_three_standard_errors(K, T, n, L, t_end):
+    for seed in range(3):
+        t, u, y = synthetic(K, T, n, L, t_end=t_end, noise=0.01, seed=seed)
+        r = identify(t, u, y)
+        for k, v in {"K": K, "T": T, "n": n, "L": L}.items():
+            assert abs(getattr(r, k) - v) < 3 * getattr(r, f"{k}_se"), (k, seed)
+
+
 def test_record_ending_early_and_starting_at_the_step():
     # One sample before the step, the record ending at ~90 % of the response.
     t, u, y = synthetic(1.0, 20.0, 4.0, 0.0, t0=0.5, t_end=130.0, noise=0.005, seed=3)
