@@ -551,6 +551,10 @@ def write_json(path: str | os.PathLike[str], doc: dict) -> None:
             fh.write(json.dumps(doc, indent=1, allow_nan=False) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
+        # mkstemp creates the file private (0600); a controller file is for sharing.
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
