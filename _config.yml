@@ -52,9 +52,10 @@ launch_buttons:
 sphinx:
   local_extensions:
     book_assets: book/_ext   # see book/_ext/book_assets.py
+    bib_style: book/_ext     # see book/_ext/bib_style.py: superscripts in titles, no "n.d."
   config:
-    bibtex_reference_style: author_year
-    bibtex_default_style: plain
+    bibtex_reference_style: fosp_author_year
+    bibtex_default_style: fosp
     numfig: true
     math_eqref_format: "Eq. ({number})"
     # MathJax 3 is served from the site itself (copied there by `make book`
