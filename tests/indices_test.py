@@ -62,3 +62,19 @@ def test_bad_input():
         response_indices(t, y[:-1], u, SC)
     with pytest.raises(ValueError, match="scenario.r"):
         response_indices(t, y, u, Scenario(r=0.0))
+
+
+def test_simulated_response_matches_plain_formulas():
+    # the formulas chapter 4 wrote out by hand, on a real exact response
+    from fosp_utils import simulate
+
+    r = simulate(1.5, 0.08, 1.2, 0.8)
+    t, y, u = r.t, r.y, r.u
+    track, load = (t > 5) & (t < 500), t > 500
+    ind = response_indices(t, y, u)
+    assert ind.rise_time_90 == t[track][np.argmax(y[track] >= 0.9)] - 5
+    assert ind.overshoot == pytest.approx(max(0.0, y[track].max() - 1), abs=1e-9)
+    assert ind.peak_deviation == pytest.approx(np.abs(y[load] - 1).max(), rel=1e-12)
+    assert ind.final_error == abs(y[-1] - 1)
+    assert ind.tv_tracking == pytest.approx(np.abs(np.diff(u[track])).sum(), rel=1e-12)
+    assert ind.tv_disturbance == pytest.approx(np.abs(np.diff(u[load])).sum(), rel=1e-12)
