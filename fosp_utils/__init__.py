@@ -7,6 +7,7 @@ The public contract is small::
     ev.itae, ev.energy, ev.stable
 """
 
+from fosp_utils.floor import FloorResult, itae_floor
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
@@ -24,5 +25,7 @@ __all__ = [
     "simulate",
     "check_stability",
     "StabilityResult",
+    "itae_floor",
+    "FloorResult",
 ]
 __version__ = "0.1.0"
