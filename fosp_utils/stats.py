@@ -53,6 +53,11 @@ __all__ = [
     "attainment_surfaces",
     "summary_table",
     "format_summary",
+    "points_in_box",
+    "trim_table",
+    "best_itae_at_energy",
+    "MatchedEnergy",
+    "matched_energy",
 ]
 
 
@@ -402,3 +407,218 @@ def format_summary(rows: Sequence[Mapping[str, float]]) -> str:
         lines.append(f"{r['chi']:5.2f} {r['n']:3d} {r['median']:10.4f} {r['iqr']:8.4f} "
                      f"{r['rank']:4d}")
     return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------- the two sets of a run
+
+
+def points_in_box(F: ArrayLike, box: Box) -> int:
+    """Number of finite rows of ``F`` inside ``box`` (closed): the points its hypervolume sees."""
+    P = finite_points(F)
+    lo, hi = np.asarray(box.ideal), np.asarray(box.corner)
+    return int(np.count_nonzero(((P >= lo) & (P <= hi)).all(axis=1)))
+
+
+def trim_table(
+    fronts: Sequence[RunFront],
+    archives: Sequence[RunFront],
+    hv_front: Mapping[str, ArrayLike],
+    hv_archive: Mapping[str, ArrayLike],
+    boxes: Mapping[str, Box] | None = None,
+) -> list[dict[str, float]]:
+    """How the returned set of each run differs from its archive, summarised per chi.
+
+    Parameters
+    ----------
+    fronts, archives : sequence of RunFront
+        The returned rank-1 set and the archive of the same runs, in the same
+        order (checked by ``(chi, seed_index)``).
+    hv_front, hv_archive : mapping of region name to array
+        Hypervolume of every run in that region, in run order (e.g.
+        ``HypervolumeTable.hv_box``), with one normalisation for both sets.
+    boxes : mapping of region name to Box, optional
+        Regions in which to count points.
+
+    Returns
+    -------
+    list of dict
+        One row per chi, medians over its runs: ``points_front``,
+        ``points_archive`` (finite points), ``reach_front``,
+        ``reach_archive`` (largest energy J2 of the set), ``in_<box>_front``
+        and ``in_<box>_archive`` (points inside each box), ``share_<region>``
+        (median over runs of the front's hypervolume over the archive's, NaN
+        where the archive's is 0) and ``iqr_<region>_front`` /
+        ``iqr_<region>_archive`` (interquartile range of the hypervolume
+        over seeds: the seed-to-seed spread on each set).
+    """
+    if len(fronts) != len(archives) or any(
+            (a.chi, a.seed_index) != (b.chi, b.seed_index)
+            for a, b in zip(fronts, archives, strict=True)):
+        raise ValueError("fronts and archives must list the same runs in the same order")
+    if set(hv_front) != set(hv_archive):
+        raise ValueError("hv_front and hv_archive must name the same regions")
+    boxes = dict(boxes or {})
+    chi = np.array([r.chi for r in fronts])
+    hf = {k: np.asarray(v, float) for k, v in hv_front.items()}
+    ha = {k: np.asarray(v, float) for k, v in hv_archive.items()}
+    for k in hf:
+        if hf[k].shape != (len(fronts),) or ha[k].shape != (len(fronts),):
+            raise ValueError(f"region {k!r}: need one hypervolume per run ({len(fronts)})")
+
+    def reach(F: ArrayLike) -> float:
+        P = finite_points(F)
+        return float(P[:, 1].max()) if len(P) else float("nan")
+
+    rows = []
+    for c in sorted(set(chi.tolist())):
+        m = chi == c
+        fr = [r for r, k in zip(fronts, m, strict=True) if k]
+        ar = [r for r, k in zip(archives, m, strict=True) if k]
+        row: dict[str, float] = {
+            "chi": float(c), "runs": int(m.sum()),
+            "points_front": float(np.median([len(finite_points(r.F)) for r in fr])),
+            "points_archive": float(np.median([len(finite_points(r.F)) for r in ar])),
+            "reach_front": float(np.median([reach(r.F) for r in fr])),
+            "reach_archive": float(np.median([reach(r.F) for r in ar])),
+        }
+        for name, box in boxes.items():
+            row[f"in_{name}_front"] = float(np.median([points_in_box(r.F, box) for r in fr]))
+            row[f"in_{name}_archive"] = float(np.median([points_in_box(r.F, box) for r in ar]))
+        for name in hf:
+            a, f = ha[name][m], hf[name][m]
+            with np.errstate(invalid="ignore", divide="ignore"):
+                share = np.where(a > 0, f / np.where(a > 0, a, 1.0), np.nan)
+            row[f"share_{name}"] = float(np.nanmedian(share)) if np.isfinite(share).any() \
+                else float("nan")
+            for tag, v in (("front", f), ("archive", a)):
+                q1, q3 = np.quantile(v, [0.25, 0.75])
+                row[f"iqr_{name}_{tag}"] = float(q3 - q1)
+        rows.append(row)
+    return rows
+
+
+# --------------------------------------------------------------------------- matched energy
+
+
+def best_itae_at_energy(F: ArrayLike, budgets: ArrayLike) -> NDArray[np.float64]:
+    """Smallest ITAE among the points of ``F`` whose energy is at most each budget.
+
+    Parameters
+    ----------
+    F : array_like, shape (k, 2)
+        ``(ITAE, energy)`` rows; non-finite rows are ignored.
+    budgets : array_like
+        Energy budgets (J2 units, s times input units squared).
+
+    Returns
+    -------
+    ndarray
+        One value per budget; ``inf`` where no point fits the budget.
+
+    Examples
+    --------
+    >>> best_itae_at_energy([[3.0, 1.0], [1.0, 5.0]], [0.5, 1.0, 4.0, 9.0]).tolist()
+    [inf, 3.0, 3.0, 1.0]
+    """
+    P = finite_points(F)
+    b = np.asarray(budgets, dtype=float)
+    if b.ndim != 1 or not np.isfinite(b).all():
+        raise ValueError("budgets must be a 1-d array of finite energies")
+    if len(P) == 0:
+        return np.full(b.shape, np.inf)
+    order = np.argsort(P[:, 1], kind="stable")
+    e, best = P[order, 1], np.minimum.accumulate(P[order, 0])
+    k = np.searchsorted(e, b, side="right")  # points with energy <= budget
+    return np.where(k > 0, best[np.maximum(k - 1, 0)], np.inf)
+
+
+@dataclass(frozen=True)
+class MatchedEnergy:
+    """Smallest ITAE each chi reaches within each energy budget, over seeds.
+
+    Attributes
+    ----------
+    budgets : ndarray
+        Energy budgets, increasing.
+    best : dict
+        ``{chi: (seeds, budgets) array}`` of each run's smallest ITAE.
+    median : dict
+        ``{chi: (budgets,) array}``, the median over seeds.
+    gap : dict
+        ``{chi: (budgets,) array}``: ``100 (median_chi / median_ref - 1)``,
+        percent ITAE against ``reference`` at the same energy (negative: chi
+        reaches a smaller ITAE).
+    lo, hi : dict
+        Percentile bootstrap interval of ``gap`` over seeds (the seeds of
+        chi and of the reference resampled independently; zero for the
+        reference itself).
+    reference : float
+    level : float
+    """
+
+    budgets: NDArray[np.float64]
+    best: dict[float, NDArray[np.float64]]
+    median: dict[float, NDArray[np.float64]]
+    gap: dict[float, NDArray[np.float64]]
+    lo: dict[float, NDArray[np.float64]]
+    hi: dict[float, NDArray[np.float64]]
+    reference: float
+    level: float
+
+
+def matched_energy(
+    runs: Sequence[RunFront],
+    budgets: ArrayLike,
+    *,
+    reference: float = 1.0,
+    n_boot: int = 2000,
+    level: float = 0.95,
+    seed: int = 0,
+) -> MatchedEnergy:
+    """Compare chi at matched energy: per seed, the smallest ITAE within each budget.
+
+    Parameters
+    ----------
+    runs : sequence of RunFront
+        Usually the archives (every non-dominated design a run evaluated).
+    budgets : array_like
+        Energy budgets; every run should reach each of them (else its value
+        is ``inf`` and a median may be ``inf``).
+    reference : float
+        The chi the gaps are taken against (default 1, the integer order).
+    n_boot : int
+        Bootstrap resamples of the seeds, >= 100.
+    level : float
+        Coverage of the interval, in (0, 1).
+    seed : int
+        Seed of the bootstrap's generator (results are reproducible).
+
+    Returns
+    -------
+    MatchedEnergy
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level must lie in (0, 1), got {level!r}")
+    if n_boot < 100:
+        raise ValueError(f"n_boot must be >= 100, got {n_boot!r}")
+    b = np.sort(np.asarray(budgets, dtype=float))
+    chis = sorted({r.chi for r in runs})
+    if reference not in chis:
+        raise ValueError(f"reference chi {reference!r} is not among the runs' chi {chis}")
+    best = {c: np.array([best_itae_at_energy(r.F, b) for r in runs if r.chi == c]) for c in chis}
+    median = {c: np.median(v, axis=0) for c, v in best.items()}
+    rng = np.random.default_rng(seed)
+    ref = best[reference]
+    ref_boot = np.median(ref[rng.integers(0, len(ref), (n_boot, len(ref)))], axis=1)
+    gap, lo, hi = {}, {}, {}
+    q = [50 * (1 - level), 50 * (1 + level)]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        for c in chis:
+            v = best[c]
+            boot = np.median(v[rng.integers(0, len(v), (n_boot, len(v)))], axis=1)
+            g = 100.0 * (boot / ref_boot - 1.0)
+            gap[c] = 100.0 * (median[c] / median[reference] - 1.0)
+            lo[c], hi[c] = np.percentile(g, q, axis=0)
+    # The reference against itself is 0 by definition, not an estimate.
+    lo[reference] = hi[reference] = np.zeros_like(b)
+    return MatchedEnergy(b, best, median, gap, lo, hi, float(reference), float(level))

@@ -106,3 +106,70 @@ def test_summary_table_ranks_by_median():
     text = stats.format_summary(rows)
     assert text.splitlines()[0].split() == ["chi", "n", "median", "HV", "IQR", "rank"]
     assert len(text.splitlines()) == 4
+
+
+# ------------------------------------------------- archive vs returned set, matched energy
+
+
+def test_best_itae_at_energy_hand_case():
+    F = [[3.0, 1.0], [1.0, 5.0], [2.0, 5.0], [np.inf, np.inf], [0.5, 8.0]]
+    got = stats.best_itae_at_energy(F, [0.9, 1.0, 4.9, 5.0, 7.0, 8.0, 100.0])
+    assert got.tolist() == [np.inf, 3.0, 3.0, 1.0, 1.0, 0.5, 0.5]
+    assert stats.best_itae_at_energy(np.full((1, 2), np.inf), [1.0]).tolist() == [np.inf]
+    with pytest.raises(ValueError, match="budgets"):
+        stats.best_itae_at_energy(F, [[1.0]])
+
+
+def test_matched_energy_on_hand_made_fronts():
+    # chi = 1: ITAE 10 at energy 1, 5 at energy 3. chi = 0.6: 12 and 4.
+    # Identical seeds: +20 % at budget 1, -20 % at budget 3, with an interval
+    # of zero width since every resample is the same.
+    runs = [RunFront(1.0, k, np.array([[10.0, 1.0], [5.0, 3.0]])) for k in range(5)]
+    runs += [RunFront(0.6, k, np.array([[12.0, 1.0], [4.0, 3.0]])) for k in range(5)]
+    me = stats.matched_energy(runs, [3.0, 1.0], n_boot=200)
+    assert me.budgets.tolist() == [1.0, 3.0]
+    assert np.allclose(me.gap[0.6], [20.0, -20.0])
+    assert np.allclose(me.lo[0.6], me.gap[0.6]) and np.allclose(me.hi[0.6], me.gap[0.6])
+    assert np.all(me.gap[1.0] == 0) and np.all(me.lo[1.0] == 0)
+
+
+def test_matched_energy_median_and_bootstrap_over_seeds():
+    rng = np.random.default_rng(1)
+    a = rng.uniform(9.0, 11.0, 21)   # chi = 1: one point per run at energy 1
+    b = rng.uniform(7.0, 9.0, 21)    # chi = 1.4: clearly smaller ITAE
+    runs = [RunFront(1.0, k, np.array([[v, 1.0]])) for k, v in enumerate(a)]
+    runs += [RunFront(1.4, k, np.array([[v, 1.0]])) for k, v in enumerate(b)]
+    me = stats.matched_energy(runs, [2.0], seed=3)
+    want = 100 * (np.median(b) / np.median(a) - 1)
+    assert me.gap[1.4][0] == pytest.approx(want)
+    assert me.lo[1.4][0] < want < me.hi[1.4][0] < 0
+    # a slow, plain bootstrap of the same statistic gives a similar interval
+    r2 = np.random.default_rng(7)
+    g = [100 * (np.median(r2.choice(b, 21)) / np.median(r2.choice(a, 21)) - 1) for _ in range(4000)]
+    assert me.lo[1.4][0] == pytest.approx(np.percentile(g, 2.5), abs=1.5)
+    assert me.hi[1.4][0] == pytest.approx(np.percentile(g, 97.5), abs=1.5)
+    again = stats.matched_energy(runs, [2.0], seed=3)
+    assert again.lo[1.4][0] == me.lo[1.4][0]  # seeded: reproducible
+    with pytest.raises(ValueError, match="reference"):
+        stats.matched_energy(runs, [2.0], reference=0.8)
+
+
+def test_trim_table_counts_what_the_trim_removed():
+    box = Box((0.0, 0.0), (4.0, 4.0))
+    arch = [RunFront(0.6, 0, np.array([[1.0, 3.0], [2.0, 2.0], [3.0, 1.0], [0.5, 9.0]])),
+            RunFront(0.6, 1, np.array([[1.0, 3.0], [3.0, 1.0]]))]
+    front = [RunFront(0.6, 0, np.array([[1.0, 3.0], [3.0, 1.0]])),
+             RunFront(0.6, 1, np.array([[1.0, 3.0], [3.0, 1.0]]))]
+    hvf = [box.hypervolume(r.F) for r in front]
+    hva = [box.hypervolume(r.F) for r in arch]
+    # Run 0 in the 4 x 4 box: the archive's staircase (1,3), (2,2), (3,1)
+    # covers 3*1 + 2*1 + 1*1 = 6 of 16; the front's (1,3), (3,1) covers 3 + 1*2 = 5.
+    assert hva[0] == pytest.approx(6 / 16) and hvf[0] == pytest.approx(5 / 16)
+    (row,) = stats.trim_table(front, arch, {"box": hvf}, {"box": hva}, {"box": box})
+    assert row["points_front"] == 2 and row["points_archive"] == 3.0  # median of 4 and 2
+    assert row["reach_front"] == 3.0 and row["reach_archive"] == 6.0  # median of 9 and 3
+    assert row["in_box_front"] == 2 and row["in_box_archive"] == 2.5
+    assert row["share_box"] == pytest.approx(np.median([5 / 6, 1.0]))
+    assert row["iqr_box_front"] == 0.0 and row["iqr_box_archive"] > 0
+    with pytest.raises(ValueError, match="same runs"):
+        stats.trim_table(front[::-1], arch, {"box": hvf}, {"box": hva})
