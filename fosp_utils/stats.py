@@ -20,6 +20,14 @@ Then per chi over seeds: Kruskal-Wallis; pairwise two-sided Mann-Whitney U
 with Holm's step-down correction; Vargha-Delaney ``A12``; median
 (50%) attainment surfaces (:func:`moocore.eaf`); and a summary table.
 Unstable points (non-finite objectives) never enter a front.
+
+Each run stores two sets: the returned rank-1 set, which MATLAB's Pareto
+fraction trims differently for each chi, and the archive of every
+non-dominated design the run evaluated. :func:`trim_table` summarises, per
+chi, what the trim removed. :func:`matched_energy` states differences in
+engineering units: per seed, the smallest ITAE within each energy budget
+(:func:`best_itae_at_energy`), its median over seeds in per cent against a
+reference chi, and a seeded bootstrap interval over seeds.
 """
 
 from __future__ import annotations
