@@ -132,7 +132,8 @@ def limit_output(t: ArrayLike, chi: float, plant: Plant = _PAPER_PLANT,
     y = np.zeros_like(t)
     for c, a, ts in _terms(chi, plant, scenario):
         x = np.maximum(t - ts, 0.0) / plant.T
-        y -= c * gammainc(a, x)
+        # Zero up to and at the step, also for order 0 (chi = n), where P(0, 0) is undefined.
+        y -= c * np.where(x > 0, gammainc(a, x), 0.0)
     return y
 
 

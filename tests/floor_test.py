@@ -130,3 +130,6 @@ def test_bad_input():
     with pytest.raises(ValueError, match="refine"):
         itae_limit(1.0, refine=0)
     assert np.all(limit_output([0.0, 5.0], 1.0) == 0.0)
+    # chi = n: no slow part left, the limit tracks instantly and rejects the load fully.
+    assert limit_output([5.0, 6.0, 600.0], 4.0).tolist() == [0.0, 1.0, 1.0]
+    assert itae_floor(4.0).itae == 0.0
