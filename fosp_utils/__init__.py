@@ -8,6 +8,7 @@ The public contract is small::
 """
 
 from fosp_utils.export import export_design
+from fosp_utils.floor import FloorResult, itae_floor
 from fosp_utils.identify import Identification, identify
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
@@ -29,5 +30,7 @@ __all__ = [
     "identify",
     "Identification",
     "export_design",
+    "itae_floor",
+    "FloorResult",
 ]
 __version__ = "0.1.0"
