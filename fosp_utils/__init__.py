@@ -2,12 +2,20 @@
 
 The public contract is small::
 
-    from fosp_utils import Plant, evaluate, simulate
-    ev = evaluate(kp, ki, lam, chi, plant=Plant(), model=None, method="exact")
+    from fosp_utils import Design, Plant, evaluate, simulate, loop_frd
+    design = Design(kp, ki, lam, chi)
+    ev = evaluate(design, plant=Plant(), model=None, method="exact")
     ev.itae, ev.energy, ev.stable
+    simulate(design).to_time_response()    # control.TimeResponseData
+    loop_frd(design)                       # control.FrequencyResponseData of L = Gc (G + G3)
+
+The older form ``evaluate(kp, ki, lam, chi, plant=..., ...)`` gives the same
+result bit for bit.
 """
 
-from fosp_utils.models import Design, Plant
+from fosp_utils.approx import ApproxSettings
+from fosp_utils.lti import TimeResult, closed_loop_frd, loop_frd
+from fosp_utils.models import Design, Plant, loop_responses
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
 from fosp_utils.stability import StabilityResult, check_stability
@@ -24,5 +32,10 @@ __all__ = [
     "simulate",
     "check_stability",
     "StabilityResult",
+    "ApproxSettings",
+    "loop_responses",
+    "loop_frd",
+    "closed_loop_frd",
+    "TimeResult",
 ]
 __version__ = "0.1.0"

@@ -5,8 +5,15 @@ The paper implements ``Gc = (kp + ki/s)**lam`` and ``Gp1 = Km/(Tm s+1)**chi``
 result in Simulink. This module is that route: every fractional block becomes a
 stable, proper python-control :class:`~control.StateSpace` object.
 
-Structure (the rules of NOTES section 4)
-----------------------------------------
+Structure
+---------
+Three rules shape it: split off the integer part of every order (the
+Oustaloup family is derived for orders below 1), keep the integrator exact
+(an approximated fractional integrator has a finite DC gain and leaves an
+offset under load), and make the DC gain of ``Gp1`` exact (a 1 % error
+leaves an offset of about 0.04 after the load of 5, adding about 1.6e4 to
+ITAE).
+
 Every fractional block is reduced to one *core factor* ``(1 + x)**gamma`` with
 ``|gamma| < 1``, times exact integer-order parts:
 
@@ -63,7 +70,9 @@ values:
   error decays like ``t**-lam``. Because the integrator is exact and only the
   bounded factor ``(1 + a/s)**(lam-1)`` is approximated, the sensitivity to
   ``wb`` is small here: ``wb = 1e-4`` and ``1e-3`` changed ITAE by < 0.01 % on
-  the same designs (NOTES section 4 saw -0.3 % / -2.4 % for other splits).
+  the same designs. Without that split, with the whole ``(kp + ki/s)**lam``
+  approximated on a band, ``wb = 1e-4`` and ``1e-3`` changed ITAE by
+  -0.3 % / -2.4 % on a test loop.
   ``1e-5`` costs the fit only a few pairs.
 * ``wh``: 1e3 rad/s resolves the fast layer of ``u`` after the set-point step
   (``u`` falls from ``kp**lam`` like ``t**-chi``) down to about a millisecond.
@@ -96,7 +105,13 @@ import control
 import numpy as np
 from numpy.typing import NDArray
 
-from fosp_utils._validate import check_open_interval, check_positive, check_real
+from fosp_utils._validate import (
+    check_choice,
+    check_int,
+    check_open_interval,
+    check_positive,
+    check_real,
+)
 from fosp_utils.models import LAMBDA_RANGE
 
 __all__ = [
@@ -160,19 +175,13 @@ class ApproxSettings:
     order: int | None = None
 
     def __post_init__(self) -> None:
-        if self.method not in METHODS:
-            raise ValueError(
-                f"method must be one of {sorted(METHODS)}, got {self.method!r}"
-            )
+        check_choice("method", self.method, tuple(sorted(METHODS)))
         wb = check_positive("wb", self.wb)
         wh = check_positive("wh", self.wh)
         if not wh > wb:
             raise ValueError(f"wh must be > wb = {wb} (allowed range (wb, inf)), got {wh!r}")
         order = DEFAULT_ORDERS[self.method] if self.order is None else self.order
-        if isinstance(order, bool) or not isinstance(order, int | np.integer) or order < 1:
-            raise ValueError(
-                f"order must be an integer >= 1 (allowed range [1, inf)), got {order!r}"
-            )
+        order = check_int("order", order, 1)
         object.__setattr__(self, "wb", wb)
         object.__setattr__(self, "wh", wh)
         object.__setattr__(self, "order", int(order))
@@ -494,7 +503,8 @@ def approx_lag(T: float, order: float, gain: float, settings: ApproxSettings) ->
     frac = zpk_ss(z, p, k)
     sys = frac if m == 0 else control.series(frac, _lag_sections(T, m))
     # The factor form is exactly 1 at s = 0 in exact arithmetic; correct the
-    # rounding so that Km is met to the last bit (NOTES section 4).
+    # rounding so that Km is met to the last bit: a DC error in Gp1 leaves an
+    # offset under load (see the module docstring).
     return sys * (gain / float(np.real(sys.dcgain())))
 
 

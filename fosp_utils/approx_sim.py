@@ -27,7 +27,8 @@ Metrics
 block exponential per grid step), so the fast layer of ``u`` just after the
 set-point step is not lost between grid points, and ``itae``,
 ``int_0^t_end t |r(t) - y(t)| dt`` by the trapezoidal rule on the grid (``y``
-is smooth; NOTES section 3 found ITAE converged to ~1e-11 on such grids).
+has no thin layer: as such grids are refined, ITAE settles to about 1e-11
+relative, while a grid trapezoid of the energy converges only like ``dt``).
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from fosp_utils.approx import ApproxSettings, approx_fopi, approx_lag
-from fosp_utils.models import Design, Plant
+from fosp_utils.lti import TimeResult
+from fosp_utils.models import Design, Plant, _plants, as_design
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 
 __all__ = [
@@ -86,7 +88,7 @@ class ApproxBlocks:
 
 
 @dataclass(frozen=True)
-class ApproxResult:
+class ApproxResult(TimeResult):
     """Time response of the rational loop.
 
     Attributes
@@ -144,24 +146,27 @@ PREDICTORS: dict[str, Callable[..., control.StateSpace]] = {
 
 
 def build_blocks(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
-    plant: Plant,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
+    plant: Plant | None = None,
     model: Plant | None = None,
     settings: ApproxSettings | None = None,
     predictor: str = "consistent",
+    **numbers: float,
 ) -> ApproxBlocks:
     """Rational blocks ``Gc, Gp1, Gp2, G3, G`` of one design.
 
     Parameters are those of :func:`simulate_approx`.
     """
-    design = Design(kp, ki, lam, chi)
+    design, rest = as_design("build_blocks", design, args, 2, numbers)
+    plant, model = _plants("build_blocks", rest, plant, model)
+    kp, ki, lam, chi = design
     model = plant if model is None else model
     design.check_chi(model)
     if predictor not in PREDICTORS:
         raise ValueError(f"predictor must be one of {sorted(PREDICTORS)}, got {predictor!r}")
+    if settings is not None and not isinstance(settings, ApproxSettings):
+        raise ValueError(f"settings must be an ApproxSettings or None, got {settings!r}")
     s = ApproxSettings() if settings is None else settings
     gc = approx_fopi(kp, ki, lam, s)
     gp1 = approx_lag(model.T, chi, model.K, s)
@@ -255,22 +260,25 @@ def _propagate(M: NDArray, z0: NDArray, steps: int) -> NDArray:
 
 
 def simulate_approx(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
     plant: Plant | None = None,
     model: Plant | None = None,
     scenario: Scenario = PAPER_SCENARIO,
     settings: ApproxSettings | None = None,
     predictor: str = "consistent",
+    **numbers: float,
 ) -> ApproxResult:
     """Simulate the rational-approximation loop on ``scenario.time()``.
 
+    Called as ``simulate_approx(design, plant, model, *, scenario=...)`` or
+    with the four numbers ``kp, ki, lam, chi`` in place of the design.
+
     Parameters
     ----------
-    kp, ki, lam, chi : float
-        The design; see :class:`fosp_utils.models.Design`.
+    design : Design
+        The design (or ``kp`` followed by ``ki, lam, chi``); see
+        :class:`fosp_utils.models.Design`.
     plant : Plant or None
         Real plant; ``None`` is the paper's ``1/(20 s + 1)**4``.
     model : Plant or None
@@ -302,8 +310,13 @@ def simulate_approx(
     >>> (np.real(res.system.dcgain()).round(9) + 0.0).tolist()
     [[1.0, 0.0], [1.0, -1.0]]
     """
-    plant = Plant() if plant is None else plant
-    blocks = build_blocks(kp, ki, lam, chi, plant, model, settings, predictor)
+    design, rest = as_design("simulate_approx", design, args, 2, numbers)
+    plant, model = _plants("simulate_approx", rest, plant, model)
+    kp, ki, lam, chi = design
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a fosp_utils.Scenario, got {scenario!r}")
+    blocks = build_blocks(design, plant=plant, model=model, settings=settings,
+                          predictor=predictor)
     sys = closed_loop(blocks)
     if np.max(np.linalg.eigvals(sys.A).real) >= 0.0:
         raise UnstableApproximationError(
@@ -338,15 +351,14 @@ def simulate_approx(
 
 
 def direct_port_simulate(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
     plant: Plant | None = None,
     model: Plant | None = None,
     scenario: Scenario = PAPER_SCENARIO,
     dt: float = DIRECT_PORT_DT,
     chunk: float = 100.0,
+    **numbers: float,
 ) -> ApproxResult:
     """The straightforward port of the paper's set-up, for benchmarking its cost.
 
@@ -361,8 +373,9 @@ def direct_port_simulate(
     ApproxResult
         On the fine grid ``0, dt, ..., t_end``.
     """
-    plant = Plant() if plant is None else plant
-    blocks = build_blocks(kp, ki, lam, chi, plant, model, DIRECT_PORT_SETTINGS)
+    design, rest = as_design("direct_port_simulate", design, args, 2, numbers)
+    plant, model = _plants("direct_port_simulate", rest, plant, model)
+    blocks = build_blocks(design, plant=plant, model=model, settings=DIRECT_PORT_SETTINGS)
     sys = closed_loop(blocks)
     steps = round(scenario.t_end / dt)
     t = np.arange(steps + 1) * dt

@@ -73,6 +73,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from fosp_utils._validate import check_positive, check_real
+from fosp_utils.lti import TimeResult
 from fosp_utils.models import Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import evaluate
@@ -211,7 +212,7 @@ def amigo_pi(model: FOPDT) -> PIGains:
 
 
 @dataclass(frozen=True)
-class SmithResponse:
+class SmithResponse(TimeResult):
     """Responses of a batch of PI (+ classical Smith predictor) designs.
 
     Attributes

@@ -28,9 +28,11 @@ Smith predictor.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -39,6 +41,7 @@ from fosp_utils._validate import check_half_open, check_open_interval, check_pos
 __all__ = [
     "Plant",
     "Design",
+    "as_design",
     "LoopResponses",
     "plant_response",
     "fopi_response",
@@ -88,6 +91,32 @@ class Plant:
         """Exact frequency response ``G(s)``; see :func:`plant_response`."""
         return plant_response(s, self)
 
+    def to_tf(self) -> control.TransferFunction:
+        """The plant as a :class:`control.TransferFunction`, for an integer order.
+
+        Returns
+        -------
+        control.TransferFunction
+            ``K / (T s + 1)**n``, numerator and denominator in powers of ``s``.
+
+        Raises
+        ------
+        ValueError
+            If ``n`` is not an integer: ``(T s + 1)**n`` is then irrational and
+            has no finite transfer function. Use :meth:`response` for its exact
+            frequency response, or :func:`fosp_utils.approx.approx_lag` for a
+            rational approximation.
+        """
+        n = round(self.n)
+        if self.n != n:
+            raise ValueError(
+                f"n must be an integer for a transfer function, got n = {self.n!r}: "
+                "(T s + 1)**n is irrational for a non-integer order (use Plant.response "
+                "for the exact frequency response or fosp_utils.approx.approx_lag)"
+            )
+        den = np.poly1d([self.T, 1.0]) ** n
+        return control.tf([self.K], den.coeffs.tolist())
+
 
 @dataclass(frozen=True)
 class Design:
@@ -120,6 +149,78 @@ class Design:
     def check_chi(self, model: Plant) -> None:
         """Raise unless ``0 < chi <= model.n``."""
         check_half_open("chi", self.chi, CHI_MIN, model.n)
+
+    def __iter__(self) -> Iterator[float]:
+        """``kp, ki, lam, chi``, so that ``kp, ki, lam, chi = design`` works."""
+        return iter((self.kp, self.ki, self.lam, self.chi))
+
+
+_DESIGN_NAMES = ("kp", "ki", "lam", "chi")
+
+
+def as_design(
+    func: str,
+    design: object,
+    args: tuple,
+    max_rest: int,
+    numbers: dict[str, object] | None = None,
+) -> tuple[Design, tuple]:
+    """Split a public function's arguments into a design and the positional rest.
+
+    The public functions take either ``f(design, *rest)`` with a
+    :class:`Design`, or the older ``f(kp, ki, lam, chi, *rest)`` with the four
+    numbers, by position or by keyword (``f(kp=..., ki=..., lam=..., chi=...)``);
+    every form gives the same :class:`Design`, hence the same result bit for
+    bit.
+
+    Parameters
+    ----------
+    func : str
+        Name of the calling function, for the error messages.
+    design : Design, float or None
+        The first positional argument (None if none was given).
+    args : tuple
+        The remaining positional arguments.
+    max_rest : int
+        How many positional arguments may follow the design (e.g. 2 for
+        ``plant, model``).
+    numbers : dict, optional
+        Keyword arguments among ``kp, ki, lam, chi``.
+
+    Returns
+    -------
+    (Design, tuple)
+        The design and the positional arguments after it.
+    """
+    numbers = dict(numbers or {})
+    unknown = sorted(set(numbers) - set(_DESIGN_NAMES))
+    if unknown:
+        raise ValueError(f"{func} got unexpected keyword argument(s) {unknown}")
+    if isinstance(design, Design):
+        if numbers:
+            raise ValueError(
+                f"{func} got a Design and also {sorted(numbers)}; give one or the other"
+            )
+        rest = args
+    else:
+        pos = ([] if design is None else [design]) + list(args)
+        k = len(_DESIGN_NAMES) - len(numbers)
+        if set(numbers) != set(_DESIGN_NAMES[k:]) or len(pos) < k or any(
+            isinstance(a, Design) for a in pos[:k]
+        ):
+            raise ValueError(
+                f"{func} takes design=Design(kp, ki, lam, chi), or the four numbers "
+                f"kp, ki, lam, chi (by position, then by keyword), as its first argument(s); "
+                f"got {tuple(pos[:4])!r} and keywords {sorted(numbers)}"
+            )
+        values = dict(zip(_DESIGN_NAMES, pos[:k], strict=False)) | numbers
+        design, rest = Design(**values), tuple(pos[k:])
+    if len(rest) > max_rest:
+        raise ValueError(
+            f"{func} takes at most {max_rest} positional argument(s) after the design "
+            f"(the others are keyword-only), got {len(rest)}"
+        )
+    return design, rest
 
 
 def _as_complex(s: ArrayLike) -> NDArray[np.complex128]:
@@ -207,23 +308,25 @@ class LoopResponses(NamedTuple):
 
 def loop_responses(
     s: ArrayLike,
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
-    plant: Plant,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
+    plant: Plant | None = None,
     model: Plant | None = None,
+    **numbers: float,
 ) -> LoopResponses:
     """Exact closed-loop frequency responses of the structure of Fig. 1.
+
+    Called as ``loop_responses(s, design, plant, model=None)`` or, equivalently,
+    ``loop_responses(s, kp, ki, lam, chi, plant, model=None)``.
 
     Parameters
     ----------
     s : array_like of complex
         Laplace variable in rad/s (non-zero).
-    kp, ki, lam, chi : float
-        The design; see :class:`Design`.
-    plant : Plant
-        The real plant ``G``.
+    design : Design
+        The design (or ``kp`` followed by ``ki, lam, chi``); see :class:`Design`.
+    plant : Plant, optional
+        The real plant ``G``; default the paper's ``1/(20 s + 1)**4``.
     model : Plant or None
         The predictor's model. ``None`` means a perfect model (``model = plant``).
 
@@ -238,6 +341,9 @@ def loop_responses(
     ``1 + Gc Gp1`` directly, which is algebraically identical to
     ``1 + Gc (G + G3)`` but free of the cancellation ``G - Gp1 Gp2``.
     """
+    design, rest = as_design("loop_responses", design, args, 2, numbers)
+    plant, model = _plants("loop_responses", rest, plant, model)
+    kp, ki, lam, chi = design
     s = _as_complex(s)
     perfect = model is None or model == plant
     model = plant if model is None else model
@@ -258,10 +364,47 @@ def loop_responses(
     return LoopResponses(gc, g, gp1, gp2, g3, delta, yr, yd, ur, ud)
 
 
+def _plants(
+    func: str, rest: tuple, plant: Plant | None, model: Plant | None
+) -> tuple[Plant, Plant | None]:
+    """Merge positional ``(plant, model)`` with the keywords; check their types."""
+    names = ("plant", "model")
+    given = {"plant": plant, "model": model}
+    for name, value in zip(names, rest, strict=False):
+        if given[name] is not None:
+            raise ValueError(f"{func} got {name} both by position and by keyword")
+        given[name] = value
+    plant, model = given["plant"], given["model"]
+    plant = Plant() if plant is None else plant
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a fosp_utils.Plant, got {type(plant).__name__}")
+    if model is not None and not isinstance(model, Plant):
+        raise ValueError(f"model must be a fosp_utils.Plant or None, got {type(model).__name__}")
+    return plant, model
+
+
 def equivalent_controller(
-    s: ArrayLike, kp: float, ki: float, lam: float, chi: float, model: Plant
+    s: ArrayLike,
+    design: Design | float | None = None,
+    *args: float | Plant,
+    model: Plant | None = None,
+    **numbers: float,
 ) -> NDArray[np.complex128]:
-    """Equivalent feedback controller ``Gec = Gc / (1 + Gc G3)`` of Eq. (5) / Fig. 3."""
+    """Equivalent feedback controller ``Gec = Gc / (1 + Gc G3)`` of Eq. (5) / Fig. 3.
+
+    Called as ``equivalent_controller(s, design, model)`` or
+    ``equivalent_controller(s, kp, ki, lam, chi, model)``; ``model`` (a
+    :class:`Plant`) defaults to the paper's plant.
+    """
+    design, rest = as_design("equivalent_controller", design, args, 1, numbers)
+    if rest:
+        if model is not None:
+            raise ValueError("equivalent_controller got model both by position and by keyword")
+        model = rest[0]
+    model = Plant() if model is None else model
+    if not isinstance(model, Plant):
+        raise ValueError(f"model must be a fosp_utils.Plant, got {type(model).__name__}")
+    kp, ki, lam, chi = design
     s = _as_complex(s)
     gc = fopi_response(s, kp, ki, lam)
     gp1, _, one_minus_gp2 = predictor_responses(s, chi, model)

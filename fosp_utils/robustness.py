@@ -26,7 +26,7 @@ from itertools import product
 import numpy as np
 from numpy.typing import NDArray
 
-from fosp_utils.models import Plant
+from fosp_utils.models import Design, Plant, as_design
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import evaluate
 
@@ -104,23 +104,26 @@ class RobustnessTable:
 
 
 def robustness_table(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
-    plants: Iterable[Plant],
-    model: Plant = NOMINAL,
+    design: Design | float | None = None,
+    *args: float | Iterable[Plant] | Plant,
+    plants: Iterable[Plant] | None = None,
+    model: Plant | None = None,
     scenario: Scenario = PAPER_SCENARIO,
+    **numbers: float,
 ) -> RobustnessTable:
     """Evaluate one design on each plant, the predictor built on ``model``.
 
+    Called as ``robustness_table(design, plants, model=..., scenario=...)`` or
+    with ``kp, ki, lam, chi`` in place of the design.
+
     Parameters
     ----------
-    kp, ki, lam, chi : float
-        The design (``ki`` in 1/s, ``0 < lam < 2``, ``0 < chi <= model.n``).
+    design : Design
+        The design (``ki`` in 1/s, ``0 < lam < 2``, ``0 < chi <= model.n``),
+        or ``kp`` followed by ``ki, lam, chi``.
     plants : iterable of Plant
         Real plants, e.g. from :func:`plant_grid`.
-    model : Plant
+    model : Plant, optional
         The predictor's (nominal) model; default ``1/(20 s + 1)**4``.
     scenario : Scenario
 
@@ -128,15 +131,28 @@ def robustness_table(
     -------
     RobustnessTable
     """
+    design, rest = as_design("robustness_table", design, args, 2, numbers)
+    for name, value in zip(("plants", "model"), rest, strict=False):
+        if {"plants": plants, "model": model}[name] is not None:
+            raise ValueError(f"robustness_table got {name} both by position and by keyword")
+        if name == "plants":
+            plants = value
+        else:
+            model = value
+    model = NOMINAL if model is None else model
+    if plants is None:
+        raise ValueError("plants must be given: an iterable of Plant, e.g. from plant_grid()")
     plants = tuple(plants)
+    if not all(isinstance(p, Plant) for p in plants):
+        raise ValueError("plants must hold fosp_utils.Plant objects only")
     if not plants:
         raise ValueError("plants must hold at least one Plant")
     if not isinstance(model, Plant):
         raise ValueError(f"model must be a fosp_utils.Plant, got {type(model).__name__}")
-    nom = evaluate(kp, ki, lam, chi, plant=model, scenario=scenario)
+    nom = evaluate(design, plant=model, scenario=scenario)
     rows = []
     for p in plants:
-        ev = evaluate(kp, ki, lam, chi, plant=p, model=model, scenario=scenario)
+        ev = evaluate(design, plant=p, model=model, scenario=scenario)
         st = ev.stability  # decided once, inside evaluate
         rows.append((ev.itae, ev.energy, ev.stable, st.phase_margin_deg, st.gain_margin))
     itae, energy, stable, pm, gm = (np.array(c) for c in zip(*rows, strict=True))

@@ -39,10 +39,20 @@ class Scenario:
         Spacing of the returned time grid in seconds (default 1/8 s). The step
         times and the horizon must be integer multiples of it. The exact
         simulator's values on the grid do not depend on it; it sets the
-        resolution of the output and of the trapezoidal part of the
-        objectives, whose error it estimates (``Response.error``). 1/8 s
-        resolves the fastest closed-loop dynamics of the designs in the GA's
-        box (a few rad/s) and keeps an evaluation at a few milliseconds.
+        resolution of the output and of the part of the objectives integrated
+        by Simpson's rule on the grid, whose error the simulator estimates
+        (``Response.error``). 1/8 s resolves the fastest closed-loop
+        dynamics of the designs in the GA's box (a few rad/s) and keeps an
+        evaluation at a few milliseconds.
+
+    At least one of ``r`` and ``d`` must be non-zero: a scenario with no
+    step has an identically zero response and nothing to score.
+
+    Raises
+    ------
+    ValueError
+        For any field that is not a finite real number (see
+        :mod:`fosp_utils._validate`) or out of its range.
     """
 
     t_r: float = 5.0
@@ -70,10 +80,17 @@ class Scenario:
                     f"{name} = {value} must be an integer multiple of dt = {dt}; "
                     "choose dt so that every event lies on the time grid"
                 )
+        r = check_real("r", self.r)
+        d = check_real("d", self.d)
+        if r == 0.0 and d == 0.0:
+            raise ValueError(
+                "r and d are both 0: the scenario has no step (give a set-point step r "
+                "or a disturbance step d, finite and non-zero)"
+            )
         object.__setattr__(self, "t_r", t_r)
-        object.__setattr__(self, "r", check_real("r", self.r))
+        object.__setattr__(self, "r", r)
         object.__setattr__(self, "t_d", t_d)
-        object.__setattr__(self, "d", check_real("d", self.d))
+        object.__setattr__(self, "d", d)
         object.__setattr__(self, "t_end", t_end)
         object.__setattr__(self, "dt", dt)
 

@@ -39,9 +39,11 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils.approx import ApproxSettings
 from fosp_utils.invlap import FourierSeries, Talbot
+from fosp_utils.lti import TimeResult
 from fosp_utils.metrics import StepMetrics, step_metrics, trapezoid
-from fosp_utils.models import Design, Plant, loop_responses
+from fosp_utils.models import Design, Plant, _plants, as_design, loop_responses
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.stability import StabilityResult, check_stability
 
@@ -128,7 +130,7 @@ _NO_ESTIMATE = ErrorEstimate(np.nan, np.nan, np.nan, np.nan)
 
 
 @dataclass(frozen=True)
-class Response:
+class Response(TimeResult):
     """Time response of one design in one scenario.
 
     Attributes
@@ -199,15 +201,31 @@ class Evaluation:
 
 
 def _check_inputs(
-    kp: float, ki: float, lam: float, chi: float, plant: Plant, model: Plant | None, method: str
+    func: str,
+    design: Design | float,
+    args: tuple,
+    plant: Plant | None,
+    model: Plant | None,
+    method: str,
+    scenario: Scenario,
+    settings: ExactSettings | None,
+    approx_settings: ApproxSettings | None,
+    numbers: dict[str, float],
 ) -> tuple[Design, Plant, Plant]:
-    if not isinstance(plant, Plant):
-        raise ValueError(f"plant must be a fosp_utils.Plant, got {type(plant).__name__}")
-    if model is not None and not isinstance(model, Plant):
-        raise ValueError(f"model must be a fosp_utils.Plant or None, got {type(model).__name__}")
+    """Validate the arguments of :func:`simulate`; each error names its parameter."""
+    design, rest = as_design(func, design, args, 2, numbers)
+    plant, model = _plants(func, rest, plant, model)
     if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    design = Design(kp, ki, lam, chi)
+        raise ValueError(f"method must be one of {tuple(METHODS)}, got {method!r}")
+    if not isinstance(scenario, Scenario):
+        raise ValueError(f"scenario must be a fosp_utils.Scenario, got {scenario!r}")
+    if settings is not None and not isinstance(settings, ExactSettings):
+        raise ValueError(f"settings must be a fosp_utils.ExactSettings or None, got {settings!r}")
+    if approx_settings is not None and not isinstance(approx_settings, ApproxSettings):
+        raise ValueError(
+            f"approx_settings must be a fosp_utils.approx.ApproxSettings or None, "
+            f"got {approx_settings!r}"
+        )
     model = plant if model is None else model
     design.check_chi(model)
     return design, plant, model
@@ -408,27 +426,30 @@ def _exact(
 
 
 def simulate(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
     plant: Plant | None = None,
     model: Plant | None = None,
     method: str = "exact",
     scenario: Scenario = PAPER_SCENARIO,
     settings: ExactSettings | None = None,
-    approx_settings: object | None = None,
+    approx_settings: ApproxSettings | None = None,
+    **numbers: float,
 ) -> Response:
     """Simulate the scenario for one design.
 
+    Called as ``simulate(design, plant=..., model=..., method=...)`` with a
+    :class:`~fosp_utils.models.Design`, or as ``simulate(kp, ki, lam, chi,
+    plant=..., ...)``; both give the same result bit for bit. ``plant`` and
+    ``model`` may also be given by position after the design; every other
+    option is keyword-only.
+
     Parameters
     ----------
-    kp, ki : float
-        Gains of the inner PI, > 0 (``ki`` in 1/s).
-    lam : float
-        Controller order, in (0, 2).
-    chi : float
-        Predictor order, in (0, model.n].
+    design : Design
+        ``Design(kp, ki, lam, chi)``: gains of the inner PI, > 0 (``ki`` in
+        1/s), controller order in (0, 2), predictor order in (0, model.n].
+        Or ``kp``, followed by ``ki, lam, chi``, by position or keyword.
     plant : Plant, optional
         The real plant; default the paper's ``1/(20 s + 1)**4``.
     model : Plant or None
@@ -447,17 +468,22 @@ def simulate(
     -------
     Response
 
+    Raises
+    ------
+    ValueError
+        For any bad argument, naming it and its allowed range.
+
     Examples
     --------
-    >>> from fosp_utils import Plant, simulate
-    >>> resp = simulate(0.5, 0.02, 1.0, 0.8, plant=Plant())
+    >>> from fosp_utils import Design, Plant, simulate
+    >>> resp = simulate(Design(0.5, 0.02, 1.0, 0.8), plant=Plant())
     >>> round(float(resp.y[-1]), 4)   # recovered after the load of 5 at 500 s
     1.0
     """
-    plant = Plant() if plant is None else plant
-    design, plant, model = _check_inputs(kp, ki, lam, chi, plant, model, method)
-    if not isinstance(scenario, Scenario):
-        raise ValueError(f"scenario must be a fosp_utils.scenario.Scenario, got {scenario!r}")
+    design, plant, model = _check_inputs(
+        "simulate", design, args, plant, model, method, scenario, settings, approx_settings,
+        numbers,
+    )
     t = scenario.time()
     r, d = scenario.reference(t), scenario.disturbance(t)
     stab = _stability(design, plant, model)
@@ -479,7 +505,8 @@ def simulate(
     from fosp_utils.approx_sim import UnstableApproximationError, simulate_approx
 
     try:
-        res = simulate_approx(kp, ki, lam, chi, plant, model, scenario, approx_settings)
+        res = simulate_approx(design, plant=plant, model=model, scenario=scenario,
+                              settings=approx_settings)
     except UnstableApproximationError:
         # Stable as an irrational loop, unstable once approximated: the
         # approximate route has no finite score for it.
@@ -490,30 +517,32 @@ def simulate(
 
 
 def evaluate(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
+    design: Design | float | None = None,
+    *args: float | Plant | None,
     plant: Plant | None = None,
     model: Plant | None = None,
     method: str = "exact",
     scenario: Scenario = PAPER_SCENARIO,
     settings: ExactSettings | None = None,
-    approx_settings: object | None = None,
+    approx_settings: ApproxSettings | None = None,
+    **numbers: float,
 ) -> Evaluation:
     """ITAE and control energy of one design (paper, Eq. 10-11).
 
-    Takes the arguments of :func:`simulate`. An unstable design returns
-    ``stable=False`` and ``inf`` for both objectives.
+    Takes the arguments of :func:`simulate`: ``evaluate(design, plant=...,
+    model=..., method=...)`` or ``evaluate(kp, ki, lam, chi, plant=..., ...)``.
+    An unstable design returns ``stable=False`` and ``inf`` for both
+    objectives.
 
     Examples
     --------
-    >>> from fosp_utils import evaluate
-    >>> ev = evaluate(0.5, 0.02, 1.0, 0.8)
+    >>> from fosp_utils import Design, evaluate
+    >>> ev = evaluate(Design(0.5, 0.02, 1.0, 0.8))
     >>> ev.stable, ev.itae > 0, ev.energy > 0
     (True, True, True)
     """
-    resp = simulate(kp, ki, lam, chi, plant, model, method, scenario, settings, approx_settings)
+    resp = simulate(design, *args, plant=plant, model=model, method=method, scenario=scenario,
+                    settings=settings, approx_settings=approx_settings, **numbers)
     if not resp.stable:
         return Evaluation(np.inf, np.inf, False, None, resp.error, resp.stability)
     return Evaluation(resp.itae, resp.energy, True, resp.metrics(), resp.error, resp.stability)
