@@ -203,7 +203,8 @@ def as_design(
             )
         rest = args
     else:
-        pos = ([] if design is None else [design]) + list(args)
+        # None with positional arguments after it is an explicit (bad) kp
+        pos = ([] if design is None and not args else [design]) + list(args)
         k = len(_DESIGN_NAMES) - len(numbers)
         if set(numbers) != set(_DESIGN_NAMES[k:]) or len(pos) < k or any(
             isinstance(a, Design) for a in pos[:k]

@@ -132,3 +132,43 @@ def test_chi_checked_against_model_order(chi):
     else:
         with pytest.raises(ValueError, match=r"chi must lie in the interval \(0.0, 4.0\]"):
             d.check_chi(Plant())
+
+
+@pytest.mark.parametrize("design", DESIGNS)
+def test_loop_responses_design_form_is_bit_identical(design):
+    plant, model = Plant(1.2, 22.0, 4.4), Plant()
+    a = loop_responses(S, *design, plant, model)
+    b = loop_responses(S, Design(*design), plant=plant, model=model)
+    c = loop_responses(S, kp=design[0], ki=design[1], lam=design[2], chi=design[3], plant=plant,
+                       model=model)
+    for x, y, z in zip(a, b, c, strict=True):
+        assert np.array_equal(x, y) and np.array_equal(x, z)
+    assert np.array_equal(equivalent_controller(S, *design, model),
+                          equivalent_controller(S, Design(*design), model=model))
+
+
+@pytest.mark.parametrize("field", ["K", "T", "n"])
+@pytest.mark.parametrize("value", ["1", True, None, 2j, 10**400, np.array([1.0, 2.0])])
+def test_plant_fields_must_be_real_numbers(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must"):
+        Plant(**{field: value})
+
+
+def test_validate_helpers_keep_their_contract():
+    from fosp_utils._validate import (
+        check_half_open,
+        check_int,
+        check_open_interval,
+        check_positive,
+        check_real,
+    )
+
+    assert check_real("x", np.float32(0.5)) == 0.5 and type(check_real("x", 3)) is float
+    assert check_positive("x", np.array(2)) == 2.0
+    assert check_open_interval("x", 1, 0, 2) == 1.0 and check_half_open("x", 2, 0, 2) == 2.0
+    assert check_int("n", np.int16(3)) == 3
+    for bad, f in [(0.0, check_positive), (2.0, lambda n, v: check_open_interval(n, v, 0, 2)),
+                   (0.0, lambda n, v: check_half_open(n, v, 0, 2)), (3.0, check_int),
+                   (np.bool_(False), check_real), (float("nan"), check_real)]:
+        with pytest.raises(ValueError, match="^x must|^n must"):
+            f("n" if f is check_int else "x", bad)

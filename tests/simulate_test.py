@@ -151,3 +151,110 @@ def test_scenario_validation(t_r, t_d, t_end, dt):
 def test_events_closer_than_t_short_are_refused():
     with pytest.raises(ValueError, match="closer than t_short"):
         simulate(1.0, 0.1, 1.0, 1.0, scenario=Scenario(t_r=5.0, t_d=6.0))
+
+
+# --------------------------------------------------------------------------- public API forms
+
+from fosp_utils import ApproxSettings, Design  # noqa: E402
+
+SHORT_API = Scenario(t_r=5.0, t_d=50.0, t_end=100.0)
+
+
+def _same(a, b):
+    """Every float of two Evaluations equal (==), NaN where both are NaN."""
+    fa = [a.itae, a.energy, *a.error, *a.stability[:-1]] + ([] if a.metrics is None else
+                                                           list(vars(a.metrics).values()))
+    fb = [b.itae, b.energy, *b.error, *b.stability[:-1]] + ([] if b.metrics is None else
+                                                           list(vars(b.metrics).values()))
+    assert a.stable == b.stable and len(fa) == len(fb)
+    for x, y in zip(fa, fb, strict=True):
+        assert x == y or (np.isnan(x) and np.isnan(y))
+
+
+def test_readme_form_and_design_form_give_the_same_floats():
+    plant = Plant(K=1.0, T=20.0, n=4.0)
+    old = evaluate(1.5, 0.08, 1.2, 0.8, plant=plant, model=None, method="exact")
+    new = evaluate(Design(1.5, 0.08, 1.2, 0.8), plant=plant, model=None, method="exact")
+    kw = evaluate(kp=1.5, ki=0.08, lam=1.2, chi=0.8, plant=plant)
+    pos = evaluate(1.5, 0.08, 1.2, 0.8, plant)
+    for other in (new, kw, pos):
+        _same(old, other)
+    # the README's printed figures
+    assert (old.stable, round(old.itae), round(old.energy)) == (True, 227032, 7058)
+
+
+def test_design_form_with_mismatch_and_approx_route():
+    d = Design(1.5, 0.08, 1.2, 0.8)
+    a = simulate(d, Plant(n=4.4), Plant(), scenario=SHORT_API)
+    b = simulate(1.5, 0.08, 1.2, 0.8, plant=Plant(n=4.4), model=Plant(), scenario=SHORT_API)
+    assert np.array_equal(a.y, b.y) and np.array_equal(a.u, b.u)
+    assert a.design == d and a.model == Plant()
+    st_ = ApproxSettings(order=2)
+    _same(evaluate(d, method="approx", approx_settings=st_, scenario=SHORT_API),
+          evaluate(*d, method="approx", approx_settings=st_, scenario=SHORT_API))
+
+
+def test_options_after_plant_and_model_are_keyword_only():
+    with pytest.raises(ValueError, match="at most 2 positional"):
+        evaluate(Design(1.0, 0.1, 1.0, 1.0), Plant(), None, "exact")
+    with pytest.raises(ValueError, match="both by position and by keyword"):
+        evaluate(Design(1.0, 0.1, 1.0, 1.0), Plant(), plant=Plant())
+    with pytest.raises(ValueError, match="Design and also"):
+        evaluate(Design(1.0, 0.1, 1.0, 1.0), kp=2.0)
+    with pytest.raises(ValueError, match="takes design="):
+        evaluate(1.0, 0.1)
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [({"settings": "x"}, "settings"), ({"approx_settings": "fit"}, "approx_settings"),
+     ({"scenario": None}, "scenario"), ({"model": 4.0}, "model"), ({"method": 1}, "method")],
+)
+def test_bad_option_types_name_the_parameter(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} must"):
+        evaluate(Design(1.0, 0.1, 1.0, 1.0), **kwargs)
+
+
+@pytest.mark.parametrize(
+    "value",
+    ["1.5", b"1.5", True, np.bool_(True), 1 + 0j, np.complex128(1.0), None, 10**400,
+     np.str_("1.5"), np.array([1.0]), [1.0]],
+)
+@pytest.mark.parametrize("position", range(4))
+def test_non_real_inputs_are_refused(value, position):
+    args = [1.5, 0.08, 1.2, 0.8]
+    args[position] = value
+    name = ("kp", "ki", "lam", "chi")[position]
+    with pytest.raises(ValueError, match=rf"^{name} must"):
+        evaluate(*args)
+
+
+@pytest.mark.parametrize("value", [np.float32(1.5), np.int64(1), np.array(1.5), 1])
+def test_numpy_reals_and_0d_arrays_are_accepted(value):
+    ev = evaluate(value, 0.08, 1.2, 0.8, scenario=SHORT_API)
+    ref = evaluate(float(value), 0.08, 1.2, 0.8, scenario=SHORT_API)
+    _same(ev, ref)
+
+
+def test_scenario_without_a_step_is_refused():
+    with pytest.raises(ValueError, match="^r and d are both 0"):
+        Scenario(r=0, d=0)
+    Scenario(r=0.0, d=5.0)  # a disturbance alone is a valid scenario
+
+
+@pytest.mark.parametrize("field", ["t_r", "r", "t_d", "d", "t_end", "dt"])
+@pytest.mark.parametrize("value", ["5", True, None, 1j, 10**400])
+def test_every_scenario_field_is_checked(field, value):
+    with pytest.raises(ValueError, match=rf"^{field} must"):
+        Scenario(**{field: value})
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [({"method": "pade"}, "method"), ({"method": 3}, "method"), ({"wb": "1e-5"}, "wb"),
+     ({"wh": True}, "wh"), ({"wb": 10.0, "wh": 1.0}, "wh"), ({"order": 2.0}, "order"),
+     ({"order": True}, "order"), ({"order": 0}, "order"), ({"wb": None}, "wb")],
+)
+def test_every_approx_setting_is_checked(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} must"):
+        ApproxSettings(**kwargs)
