@@ -12,7 +12,8 @@ Definitions (``e = r - y``, times in seconds; the scenario is in
 ``iae``
     ``integral |e| dt`` over a part of the run.
 ``overshoot``
-    Tracking part ``[t_r, t_d)``: ``100 (max y - r) / |r|`` percent, or 0 if
+    Tracking part ``[t_r, t_d]`` (``y`` is continuous at ``t_d``, where the
+    load enters at the plant input, so that sample belongs to both parts): ``100 (max y - r) / |r|`` percent, or 0 if
     ``y`` never exceeds ``r``.
 ``settling_time``
     Tracking part: time after ``t_r`` after which ``|e|`` stays within
@@ -23,7 +24,9 @@ Definitions (``e = r - y``, times in seconds; the scenario is in
     Disturbance part: time after ``t_d`` after which ``|e|`` stays within
     ``band`` times ``|r|`` until ``t_end``; ``inf`` if it never does.
 
-The functions here integrate sampled signals by the trapezoidal rule. The
+The functions here integrate sampled signals by the trapezoidal rule; the
+settling and recovery times follow ``control.step_info``'s rule (the first
+grid time after the last sample outside the band). The
 exact simulator refines the integrals of ITAE and energy near the set-point
 step, where ``u`` can have a layer far thinner than any grid
 (:func:`fosp_utils.simulate.evaluate`).

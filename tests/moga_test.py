@@ -235,3 +235,73 @@ def test_paper_space_is_inside_the_valid_domain():
     assert s.names == ("kp", "ki", "lam")
     assert s.lower[2] > 0.0 and s.upper[2] < 2.0  # lam in the open interval (0, 2)
     assert all(lo > 0 for lo in s.lower)  # kp, ki > 0 as Design requires
+
+
+# --------------------------------------------------------------------------- independent oracles
+
+
+def _random_objectives(seed: int, m: int = 40, k: int = 2) -> np.ndarray:
+    # Small integers give many ties and duplicates; some rows are unstable (inf),
+    # some have a single inf objective.
+    rng = np.random.default_rng(seed)
+    F = rng.integers(0, 6, size=(m, k)).astype(float)
+    F[rng.random(m) < 0.15] = np.inf
+    F[rng.random(m) < 0.1, 0] = np.inf
+    return F
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("k", [2, 3])
+def test_nondominated_rank_matches_moocore(seed, k):
+    F = _random_objectives(seed, k=k)
+    # Dominance depends only on the order of values, so inf may be replaced by
+    # the largest double for the oracle. moocore 0.3.2's three-objective sort
+    # mis-ranks rows holding inf (a brute-force sort agrees with the package
+    # there); with two objectives it takes inf as is, and is tested so.
+    G = F if k == 2 else np.where(np.isinf(F), np.finfo(float).max, F)
+    assert np.array_equal(moga.nondominated_rank(F), moocore.pareto_rank(G) + 1)
+    # keep_weakly: duplicates of a non-dominated point are all non-dominated
+    assert np.array_equal(moga.nondominated_mask(F), moocore.is_nondominated(G, keep_weakly=True))
+
+
+def _deap_crowding(values: np.ndarray) -> np.ndarray:
+    from types import SimpleNamespace
+
+    from deap.tools.emo import assignCrowdingDist
+
+    inds = [SimpleNamespace(fitness=SimpleNamespace(values=tuple(v))) for v in values]
+    assignCrowdingDist(inds)
+    return np.array([i.fitness.crowding_dist for i in inds])
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_crowding_distance_matches_deap(seed):
+    # DEAP normalises each objective by k * (max - min) over the front, MATLAB's
+    # distancecrowding (the package) by 1 + max |f|. Per objective, DEAP's
+    # one-objective distance gap / range times range / (1 + max|f|) is the
+    # package's term; the sum over objectives is the package's distance.
+    rng = np.random.default_rng(seed)
+    m = 12
+    F = np.round(rng.random((m, 2)) * 10, 1)  # rounded: ties included
+    X = rng.random((m, 3))
+    rank = np.ones(m, dtype=np.int64)  # one front: the measure, not the ranking, under test
+    expected = np.zeros(m)
+    for col in F.T:
+        span = col.max() - col.min()
+        term = _deap_crowding(col[:, None])
+        finite = np.isfinite(term)
+        term[finite] *= span / (1.0 + np.max(np.abs(col)))
+        expected += term
+    got = moga.crowding_distance(X, F, rank)
+    assert np.array_equal(np.isinf(got), np.isinf(expected))
+    assert np.allclose(got[np.isfinite(got)], expected[np.isfinite(expected)], rtol=1e-12)
+
+
+def test_crowding_distance_equals_deap_when_each_objective_spans_zero_to_one():
+    # Then DEAP's norm 2 * (1 - 0) equals MATLAB's 1 + max|f| = 2: same numbers.
+    rng = np.random.default_rng(7)
+    F = rng.random((10, 2))
+    F[0] = 0.0, 1.0
+    F[1] = 1.0, 0.0
+    got = moga.crowding_distance(rng.random((10, 3)), F, np.ones(10, dtype=np.int64))
+    assert np.allclose(got, _deap_crowding(F), rtol=1e-12)

@@ -106,3 +106,13 @@ def test_summary_table_ranks_by_median():
     text = stats.format_summary(rows)
     assert text.splitlines()[0].split() == ["chi", "n", "median", "HV", "IQR", "rank"]
     assert len(text.splitlines()) == 4
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_a12_matches_the_mann_whitney_statistic(seed):
+    # A12 = U / (n m), U = scipy's Mann-Whitney statistic of x (ties count 1/2).
+    rng = np.random.default_rng(seed)
+    x = rng.integers(0, 8, size=rng.integers(3, 15)).astype(float)
+    y = rng.integers(0, 8, size=rng.integers(3, 15)).astype(float)
+    u = sps.mannwhitneyu(x, y, alternative="two-sided").statistic
+    assert stats.a12(x, y) == pytest.approx(u / (x.size * y.size), rel=1e-14)
