@@ -13,8 +13,8 @@ Definitions (``e = r - y``, times in seconds; the scenario is in
     ``integral |e| dt`` over a part of the run.
 ``overshoot``
     Tracking part ``[t_r, t_d]`` (``y`` is continuous at ``t_d``, where the
-    load enters at the plant input, so that sample belongs to both parts): ``100 (max y - r) / |r|`` percent, or 0 if
-    ``y`` never exceeds ``r``.
+    load enters at the plant input, so that sample belongs to both parts):
+    ``100 (max y - r) / |r|`` percent, or 0 if ``y`` never exceeds ``r``.
 ``settling_time``
     Tracking part: time after ``t_r`` after which ``|e|`` stays within
     ``band`` times ``|r|`` until ``t_d``; ``inf`` if it never settles there.
