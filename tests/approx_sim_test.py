@@ -23,6 +23,7 @@ from fosp_utils.approx_sim import (
 )
 from fosp_utils.models import Plant
 from fosp_utils.scenario import Scenario
+from fosp_utils.simulate import evaluate
 
 PLANT = Plant()  # 1/(20 s + 1)**4, the paper's example
 SHORT = Scenario(t_r=1.0, r=1.0, t_d=60.0, d=5.0, t_end=120.0, dt=1.0 / 16.0)
@@ -103,8 +104,8 @@ def test_energy_is_exact_integral_of_u_squared():
         fine = simulate_approx(*design, PLANT, scenario=_window(dt))
         assert coarse.energy == pytest.approx(fine.energy, rel=1e-9)
         traps.append(float(np.trapezoid(fine.u**2, fine.t)))
-    # The trapezoid converges only like dt**1 across the layer (NOTES section
-    # 3), so extrapolate it to first order before comparing.
+    # The trapezoid converges only like dt**1 across the layer, where u falls
+    # from kp**lam like t**-chi, so extrapolate it to first order before comparing.
     assert coarse.energy == pytest.approx(2.0 * traps[1] - traps[0], rel=2e-4)
 
 
@@ -117,8 +118,7 @@ def _window(dt: float) -> Scenario:
     [(1.5, 0.08, 1.2, 0.8), (0.8, 0.04, 0.3, 1.8), (5.0, 0.3, 1.8, 0.2), (3.0, 0.2, 0.9, 0.6)],
 )
 def test_objectives_match_exact_simulator(kp, ki, lam, chi):
-    simulate = pytest.importorskip("fosp_utils.simulate")
-    ev = simulate.evaluate(kp, ki, lam, chi, PLANT)
+    ev = evaluate(kp, ki, lam, chi, PLANT)
     res = simulate_approx(kp, ki, lam, chi, PLANT)
     # Accuracy target of the defaults: ITAE within 1 %, energy within 2 %.
     assert res.itae == pytest.approx(ev.itae, rel=0.01)
@@ -166,6 +166,6 @@ def test_bad_input_names_parameter(kwargs, name):
 
 
 def test_unstable_design_raises():
-    # NOTES section 1: kp=5, ki=0.5, lam=chi=1.9 has two RHP zeros of Delta.
+    # kp=5, ki=0.5, lam=chi=1.9: Delta has two RHP zeros (tests/stability_test.py).
     with pytest.raises(ValueError, match="unstable"):
         simulate_approx(5.0, 0.5, 1.9, 1.9, PLANT, scenario=SHORT, settings=ApproxSettings())

@@ -30,7 +30,6 @@ def test_chi_scale_anchors():
 
 
 def test_chi_scale_is_fixed_and_clipped():
-    assert P.chi_color(0.6) == P.chi_color(0.6)
     assert P.chi_color(0.05) == P.chi_color(0.2)
     assert P.chi_color(3.0) == P.chi_color(1.8)
     assert len({P.chi_color(c) for c in P.CHI_VALUES}) == 9
