@@ -159,3 +159,13 @@ def test_bad_arguments():
         simulate_smith(-1.0, 0.1)
     with pytest.raises(ValueError, match="theta"):
         FOPDT(1.0, 30.0, -1.0)
+
+
+@pytest.mark.parametrize("K", [1.0, 2.5, -1.0, -0.3])
+@pytest.mark.parametrize("kp, ki", [(0.3, 0.01), (2.0, 0.2), (0.05, 0.002)])
+def test_smith_stability_without_predictor_matches_polynomial_roots(K, kp, ki):
+    # No predictor, integer plant: Delta = 0 is the polynomial
+    # s (T s + 1)^4 + K (kp s + ki) = 0, whose roots numpy finds directly.
+    char = np.polyadd(np.polymul([1.0, 0.0], np.poly1d([20.0, 1.0]) ** 4), K * np.array([kp, ki]))
+    rhp = int(np.sum(np.roots(char).real > 0))
+    assert smith_stability(kp, ki, Plant(K=K)) == (rhp == 0, rhp)
