@@ -5,7 +5,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: setup test lint bench lock clean
+.PHONY: setup test check lint bench lock clean
 
 setup: $(STAMP)
 
@@ -28,6 +28,11 @@ test: lint
 	$(MAKE) --no-print-directory nbval
 	$(MAKE) --no-print-directory book
 	$(MAKE) --no-print-directory book-check
+
+# The fast tier for development: ruff, then every test not marked slow, on two
+# workers (pytest-xdist). `make test` stays the full run that CI calls.
+check: lint
+	$(PY) -m pytest -q -m "not slow" -n 2
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_evaluate.py

@@ -24,6 +24,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
+import control
 import matplotlib as mpl
 import matplotlib.pyplot as plt
 import numpy as np
@@ -205,17 +206,23 @@ def plot_control(t: ArrayLike, u: ArrayLike, ax: Axes | None = None, **kwargs):
 
 
 def plot_bode(
-    w: ArrayLike,
-    H: ArrayLike,
+    w: ArrayLike | control.FrequencyResponseData,
+    H: ArrayLike | None = None,
     axes: Sequence[Axes] | None = None,
     **kwargs,
 ):
     """Draw a frequency response as magnitude (dB) and phase (degrees) over w (rad/s).
 
+    For a loop, ``control.bode_plot(fosp_utils.loop_frd(design))`` works as
+    well. This helper stays because the book overlays many block responses
+    (``Gp1`` and ``Gp2`` for each chi) on shared axes in its own style, which
+    ``control.bode_plot`` would restyle on each call (titles, grids, units).
+
     Parameters
     ----------
-    w : array_like
-        Frequencies in rad/s, > 0, increasing.
+    w : array_like or control.FrequencyResponseData
+        Frequencies in rad/s, > 0, increasing; or a SISO frequency response
+        (then ``H`` is omitted).
     H : array_like of complex
         Frequency response at ``s = j w``.
     axes : pair of Axes or None
@@ -229,6 +236,10 @@ def plot_bode(
     (Line2D, Line2D)
         The magnitude and phase lines. The phase is unwrapped.
     """
+    if isinstance(w, control.FrequencyResponseData):
+        if H is not None or w.ninputs != 1 or w.noutputs != 1:
+            raise ValueError("pass a SISO FrequencyResponseData alone, without H")
+        w, H = w.omega, w.frdata[0, 0]
     w = np.asarray(w, dtype=float)
     H = np.asarray(H, dtype=complex)
     if w.shape != H.shape or w.ndim != 1:

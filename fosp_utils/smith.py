@@ -370,7 +370,8 @@ def smith_stability(
     Counts the right-half-plane zeros of
     ``Delta(s) = 1 + C(s) (G(s) + Gm0(s) (1 - e^{-theta s}))`` by the argument
     principle, for either sign of the plant gain ``K`` (with ``K < 0`` and
-    positive PI gains the feedback is positive, so the loop is unstable): the phase of ``Delta(i omega)`` is unwrapped on a grid that is
+    positive PI gains the feedback is positive, so the loop is unstable).
+    The phase of ``Delta(i omega)`` is unwrapped on a grid that is
     logarithmic below the loop's corner frequencies and uniform above (at
     least 60 points per period ``2 pi / theta`` of the delay term), up to a
     frequency where ``|Delta - 1| <= 0.1``. ``Delta`` is a retarded

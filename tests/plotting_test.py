@@ -175,3 +175,16 @@ def test_block_diagram_ports_and_validation():
         d.port("c", "up")
     with pytest.raises(ValueError, match="points"):
         d.wire([(0.0, 0.0)])
+
+
+def test_bode_takes_the_exact_loop_as_frequency_response_data():
+    from fosp_utils import Design, loop_frd
+
+    w = np.logspace(-3, 0, 50)
+    frd = loop_frd(Design(0.4, 0.015, 1.0, 4.0), omega=w)
+    mag, ph = P.plot_bode(frd)
+    # L = C G for chi = n; |L| in dB from the transfer functions' own algebra
+    H = (0.4 + 0.015 / (1j * w)) / (20j * w + 1) ** 4
+    np.testing.assert_allclose(mag.get_ydata(), 20 * np.log10(np.abs(H)), rtol=1e-12)
+    with pytest.raises(ValueError, match="SISO"):
+        P.plot_bode(frd, H)
