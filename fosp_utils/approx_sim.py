@@ -106,6 +106,8 @@ class ApproxResult(TimeResult):
     blocks : ApproxBlocks
     system : control.StateSpace
         Closed loop, inputs ``(r, d)``, outputs ``(y, u)``.
+    d : ndarray
+        Input disturbance on ``t``.
     """
 
     t: NDArray[np.float64]
@@ -115,6 +117,7 @@ class ApproxResult(TimeResult):
     energy: float
     blocks: ApproxBlocks
     system: control.StateSpace
+    d: NDArray[np.float64] | None = None
 
     @property
     def itae(self) -> float:
@@ -347,7 +350,8 @@ def simulate_approx(
     H = np.hstack([C, D])
     out = Z @ H.T
     energy = float(np.einsum("ki,ij,kj->", Z[:-1], Q, Z[:-1]))
-    return ApproxResult(t, out[:, 0], out[:, 1], scenario.reference(t), energy, blocks, sys)
+    return ApproxResult(t, out[:, 0], out[:, 1], scenario.reference(t), energy, blocks, sys,
+                        scenario.disturbance(t))
 
 
 def direct_port_simulate(
@@ -393,4 +397,4 @@ def direct_port_simulate(
     us.append(resp.outputs[1, -1:])
     y, u = np.concatenate(ys), np.concatenate(us)
     energy = float(np.trapezoid(u**2, t))
-    return ApproxResult(t, y, u, scenario.reference(t), energy, blocks, sys)
+    return ApproxResult(t, y, u, scenario.reference(t), energy, blocks, sys, w[1])

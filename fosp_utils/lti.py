@@ -157,17 +157,17 @@ class TimeResult:
         """
         y, u = np.asarray(self.y), np.asarray(self.u)
         outputs = np.stack([y, u])
-        r, d = getattr(self, "r", None), getattr(self, "d", None)
+        given = [(name, getattr(self, name, None)) for name in ("r", "d")]
+        given = [(name, v) for name, v in given if v is not None]
         inputs = None
-        if r is not None:
-            d = np.zeros_like(self.t) if d is None else d
-            inputs = np.stack([np.broadcast_to(r, y.shape), np.broadcast_to(d, y.shape)])
+        if given:
+            inputs = np.stack([np.broadcast_to(v, y.shape) for _, v in given])
         return control.TimeResponseData(
             self.t,
             outputs,
             inputs=inputs,
             output_labels=["y", "u"],
-            input_labels=None if inputs is None else ["r", "d"],
+            input_labels=[name for name, _ in given] or None,
             multi_trace=y.ndim == 2,
             issiso=False,
             title=type(self).__name__,

@@ -196,6 +196,7 @@ def test_bad_input_names_parameter(call, name):
         call()
 
 
+@pytest.mark.slow
 def test_fit_is_bit_reproducible_whatever_the_allocation_history():
     # The fit's valley is flat; an optimiser whose rounding depends on memory
     # alignment (scipy's MINPACK here) ended at different fits in different

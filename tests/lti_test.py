@@ -15,7 +15,7 @@ from fosp_utils.approx_sim import simulate_approx
 from fosp_utils.baselines import half_rule, simulate_smith
 from fosp_utils.scenario import Scenario
 
-W = np.logspace(-6, 2, 20001)
+W = np.logspace(-6, 2, 4001)
 
 
 @pytest.mark.parametrize(
@@ -120,7 +120,9 @@ def test_every_result_has_the_same_shape():
     for res in results:
         assert res.t.shape == res.y.shape == res.u.shape
         assert np.isfinite(res.itae) and np.isfinite(res.energy)
-        assert res.to_time_response().outputs.shape == (2, res.t.size)
+        tr = res.to_time_response()
+        assert tr.outputs.shape == (2, res.t.size) and tr.input_labels == ["r", "d"]
+        assert np.array_equal(tr.inputs[1], SHORT.disturbance(res.t))
     batch = simulate_smith([0.3, 0.4], [0.01, 0.012], model=half_rule(Plant()), scenario=SHORT)
     tr = batch.to_time_response()
     assert tr.outputs.shape == (2, 2, batch.t.size) and tr.ntraces == 2

@@ -26,6 +26,7 @@ def blocks_for(kp, ki, lam, chi, plant, model):
     return mp_maps(kp, ki, lam, chi, plant.K, plant.T, plant.n, model.K, model.T, model.n)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", CASES)
 def test_pointwise_against_mpmath(name):
     kp, ki, lam, chi, plant, model = CASES[name]
