@@ -28,6 +28,11 @@ blocks with python-control, as the paper did in Simulink; see
 
 Unstable designs are detected first (:mod:`fosp_utils.stability`); they are
 never simulated and score ``inf``.
+
+Both public functions take a :class:`~fosp_utils.models.Design` or the four
+numbers ``kp, ki, lam, chi`` (see :func:`fosp_utils.models.as_design`); the
+results are the same floats either way. A :class:`Response` converts to
+python-control's ``TimeResponseData`` (:class:`fosp_utils.lti.TimeResult`).
 """
 
 from __future__ import annotations

@@ -55,3 +55,18 @@ def test_bad_arguments():
         robustness_table(0.5, 0.02, 1.0, 0.8, plants=[])
     with pytest.raises(ValueError, match="name"):
         robustness_table(0.5, 0.02, 1.0, 0.8, plants=[Plant()]).column("x")
+
+
+def test_design_form_gives_the_same_table():
+    from fosp_utils import Design, Scenario
+
+    sc = Scenario(t_r=5.0, t_d=50.0, t_end=100.0)
+    plants = plant_grid(Plant(), n=(3.8, 4.2))
+    a = robustness_table(1.0, 0.05, 1.1, 0.8, plants=plants, scenario=sc)
+    b = robustness_table(Design(1.0, 0.05, 1.1, 0.8), plants, scenario=sc)
+    for name in ("itae", "energy", "stable", "phase_margin_deg", "gain_margin"):
+        assert np.array_equal(getattr(a, name), getattr(b, name), equal_nan=name != "stable")
+    with pytest.raises(ValueError, match="^plants must be given"):
+        robustness_table(Design(1.0, 0.05, 1.1, 0.8))
+    with pytest.raises(ValueError, match="^plants must hold"):
+        robustness_table(Design(1.0, 0.05, 1.1, 0.8), plants=[4.0])
