@@ -173,3 +173,11 @@ def test_trim_table_counts_what_the_trim_removed():
     assert row["iqr_box_front"] == 0.0 and row["iqr_box_archive"] > 0
     with pytest.raises(ValueError, match="same runs"):
         stats.trim_table(front[::-1], arch, {"box": hvf}, {"box": hva})
+@pytest.mark.parametrize("seed", range(10))
+def test_a12_matches_the_mann_whitney_statistic(seed):
+    # A12 = U / (n m), U = scipy's Mann-Whitney statistic of x (ties count 1/2).
+    rng = np.random.default_rng(seed)
+    x = rng.integers(0, 8, size=rng.integers(3, 15)).astype(float)
+    y = rng.integers(0, 8, size=rng.integers(3, 15)).astype(float)
+    u = sps.mannwhitneyu(x, y, alternative="two-sided").statistic
+    assert stats.a12(x, y) == pytest.approx(u / (x.size * y.size), rel=1e-14)
