@@ -24,6 +24,7 @@ parts:
   - caption: Appendices
     chapters:
       - file: notebooks/A1-explore
+      - file: notebooks/A3-front-explorer
       - file: notebooks/A2-reproducibility
   - caption: Back matter
     chapters:

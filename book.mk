@@ -90,5 +90,9 @@ notebooks: $(STAMP) results mpl-cache
 	    --log-level=WARN "$$nb" || exit 1; \
 	done
 
+# JupyterLab refuses to start as root without --allow-root (containers, CI);
+# LAB_ARGS passes further options, e.g. make lab LAB_ARGS="--ip=0.0.0.0 --port=8890".
+LAB_ROOT := $(if $(filter 0,$(shell id -u)),--allow-root,)
+LAB_ARGS ?=
 lab: $(STAMP)
-	FOSP_LIVE=1 $(JUPYTER) lab notebooks
+	FOSP_LIVE=1 $(JUPYTER) lab notebooks $(LAB_ROOT) $(LAB_ARGS)
