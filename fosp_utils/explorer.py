@@ -205,10 +205,12 @@ function show(src, i) {
   const d = src.data;
   resp.data = {t: d.t[i], y: d.y[i], u: d.u[i]};
   for (const r of lines) { r.glyph.line_color = d.color[i]; }
-  const f = (v, n) => Number(v).toPrecision(n);
-  info.text = `<b>χ = ${Number(d.chi[i]).toFixed(1)}</b> &nbsp; k<sub>p</sub> = ${f(d.kp[i], 4)},
+  const f = (v, n) => Number(Number(v).toPrecision(n));
+  const g = (v, k) => Number(v).toLocaleString("en-US", {minimumFractionDigits: k,
+                                                        maximumFractionDigits: k});
+  info.text = `<b>χ = ${g(d.chi[i], 1)}</b>: k<sub>p</sub> = ${f(d.kp[i], 4)},
     k<sub>i</sub> = ${f(d.ki[i], 4)} s<sup>-1</sup>, λ = ${f(d.lam[i], 4)} &nbsp;|&nbsp;
-    ITAE J<sub>1</sub> = ${f(d.itae[i], 5)} s², energy J<sub>2</sub> = ${f(d.energy[i], 5)}`;
+    ITAE J<sub>1</sub> = ${g(d.itae[i], 0)} s², energy J<sub>2</sub> = ${g(d.energy[i], 1)}`;
   shown.data = {itae: [d.itae[i]], energy: [d.energy[i]]};
 }
 """
@@ -312,11 +314,15 @@ def build_explorer(data: FrontResponses, width: int = 700, initial: float | None
                       ("energy", "@energy{0,0.0}")]))
         src.selected.js_on_change("indices", CustomJS(args=args, code=_TAP_JS))
         renderers.append(r)
-        items.append(LegendItem(label=chi_label(chi), renderers=[r]))
+        # The legend draws a stand-in of each front: Bokeh draws no legend glyph
+        # for a renderer that holds a selection.
+        proxy = fronts_plot.scatter(x=[np.nan], y=[np.nan], size=8, fill_color=color,
+                                    line_color=color, fill_alpha=0.75)
+        items.append(LegendItem(label=chi_label(chi), renderers=[proxy]))
     fronts_plot.add_tools(TapTool(renderers=renderers))
     fronts_plot.scatter("itae", "energy", source=shown, size=16, fill_alpha=0,
                         line_color="#000000", line_width=2)
-    fronts_plot.add_layout(Legend(items=items, click_policy="hide"), "right")
+    fronts_plot.add_layout(Legend(items=items), "right")
 
     boxes = CheckboxGroup(labels=[chi_label(c) for c in data.chis], inline=True,
                           active=list(range(len(data.chis))), name="fosp-chi-boxes")
@@ -329,11 +335,11 @@ def build_explorer(data: FrontResponses, width: int = 700, initial: float | None
     shown.data = {"itae": [float(d0["itae"][0])], "energy": [float(d0["energy"][0])]}  # type: ignore[index]
     for ln in lines:
         ln.glyph.line_color = to_hex(chi_color(first))
-    info.text = (f"<b>{chi_label(first)}</b>, lowest-ITAE design: "
+    info.text = (f"<b>χ = {first:.1f}</b> (lowest ITAE): "
                  f"k<sub>p</sub> = {d0['kp'][0]:.4g}, k<sub>i</sub> = {d0['ki'][0]:.4g} "
                  f"s<sup>-1</sup>, λ = {d0['lam'][0]:.4g} &nbsp;|&nbsp; "
-                 f"ITAE J<sub>1</sub> = {d0['itae'][0]:.5g} s², "
-                 f"energy J<sub>2</sub> = {d0['energy'][0]:.5g}")  # type: ignore[index]
+                 f"ITAE J<sub>1</sub> = {d0['itae'][0]:,.0f} s², "
+                 f"energy J<sub>2</sub> = {d0['energy'][0]:,.1f}")  # type: ignore[index]
     return column(row(Div(text="<b>show</b>"), boxes), fronts_plot, info, y_plot, u_plot)
 
 

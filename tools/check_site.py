@@ -18,6 +18,13 @@ Two passes:
    or has an ``<img>`` that is not complete with ``naturalWidth > 0``. Requests
    to other hosts are counted as failures too: the book must work offline.
 
+A page holding the front explorer (:mod:`fosp_utils.explorer`) must also load
+BokehJS from the page or the site, render its plots on canvases of non-zero
+size, draw a design's response when the (real, DevTools-dispatched) mouse
+hovers it, select and keep it when clicked, and hide a front when its chi check
+box is cleared. At least one page must hold the explorer (``--no-explorer``
+lifts this).
+
 Screenshots of the landing page (and of every page whose path matches
 ``--shoot``, by default the chapter with the paper's Fig. 5) are saved as PNG.
 
@@ -73,6 +80,93 @@ IMAGES_JS = r"""
              ? await MathJax.startup.promise.then(() => "ok", e => "error: " + e) : "absent",
     mjx_errors: document.querySelectorAll("mjx-merror, .MathJax_Error").length,
   });
+})()
+"""
+
+# The front explorer (an element of class "fosp-explorer", see fosp_utils.explorer):
+# BokehJS must come from the page itself, the plots must render, and a real mouse
+# hover and click on a design must change the response drawn. EXPLORER_SETUP
+# waits for the canvases, then picks two designs far from any other one (so the
+# pointer hits one glyph only) and returns their viewport coordinates.
+EXPLORER_SETUP_JS = r"""
+(async () => {
+  const out = {present: document.querySelectorAll(".fosp-explorer").length > 0};
+  if (!out.present) return JSON.stringify(out);
+  const canvases = () => {
+    const found = [];
+    const walk = root => root.querySelectorAll("*").forEach(el => {
+      if (el.tagName === "CANVAS") found.push(el);
+      if (el.shadowRoot) walk(el.shadowRoot);
+    });
+    walk(document);
+    return found.filter(c => c.width > 0 && c.height > 0);
+  };
+  const ready = () => typeof Bokeh !== "undefined" && Bokeh.documents.length > 0
+    && canvases().length > 0;
+  const deadline = Date.now() + 15000;
+  while (!ready() && Date.now() < deadline) await new Promise(r => setTimeout(r, 100));
+  out.bokeh = typeof Bokeh !== "undefined";
+  // where BokehJS came from: a <script src> naming it, or the page's own inline bundle
+  out.bokeh_scripts = Array.from(document.scripts)
+    .filter(s => s.src ? /bokeh/i.test(s.src) : s.text.length > 100000 && s.text.includes("Bokeh"))
+    .map(s => s.src || "inline");
+  out.canvases = canvases().map(c => [c.width, c.height]);
+  if (!ready()) return JSON.stringify(out);
+  const doc = Bokeh.documents[0];
+  const plot = doc.get_model_by_name("fosp-fronts-plot");
+  const pv = Bokeh.index.find_one(plot);
+  const fronts = plot.renderers.filter(r => (r.data_source.name || "").startsWith("fosp-front-"));
+  out.fronts = fronts.length;
+  pv.el.scrollIntoView({block: "center"});
+  await new Promise(r => requestAnimationFrame(() => requestAnimationFrame(r)));
+  const box = pv.canvas_view.el.getBoundingClientRect();
+  const pts = [];
+  fronts.forEach((r, f) => r.data_source.data.itae.forEach((x, i) => pts.push({
+    f, i, name: r.data_source.name,
+    x: box.left + pv.frame.x_scale.compute(x),
+    y: box.top + pv.frame.y_scale.compute(r.data_source.data.energy[i])})));
+  for (const p of pts) {
+    p.gap = Math.min(...pts.filter(q => q !== p).map(q => Math.hypot(q.x - p.x, q.y - p.y)));
+  }
+  const inside = p => p.x > box.left + pv.frame.bbox.x0 + 4 && p.x < box.left + pv.frame.bbox.x1 - 4
+    && p.y > box.top + pv.frame.bbox.y0 + 4 && p.y < box.top + pv.frame.bbox.y1 - 4;
+  out.targets = pts.filter(inside).sort((a, b) => b.gap - a.gap).slice(0, 2);
+  return JSON.stringify(out);
+})()
+"""
+
+# What the response plots show now, and what the design `name`/`i` would show.
+EXPLORER_STATE_JS = r"""
+((name, i) => {
+  const doc = Bokeh.documents[0];
+  const resp = doc.get_model_by_name("fosp-response");
+  const src = doc.get_model_by_name(name);
+  const sum = a => Array.from(a).reduce((s, v) => s + v, 0);
+  return JSON.stringify({
+    shown: [resp.data.t.length, sum(resp.data.y), sum(resp.data.u)],
+    design: [src.data.t[i].length, sum(src.data.y[i]), sum(src.data.u[i])],
+    selected: Array.from(src.selected.indices),
+  });
+})
+"""
+
+# Untick the first chi with a click on its check box: its front must disappear,
+# the others stay; a second click brings it back. (CustomJS runs asynchronously.)
+EXPLORER_BOXES_JS = r"""
+(async () => {
+  const doc = Bokeh.documents[0];
+  const plot = doc.get_model_by_name("fosp-fronts-plot");
+  const fronts = plot.renderers.filter(r => (r.data_source.name || "").startsWith("fosp-front-"));
+  const boxes = Bokeh.index.find_one(doc.get_model_by_name("fosp-chi-boxes"));
+  const inputs = Array.from((boxes.shadow_el || boxes.el).querySelectorAll("input[type=checkbox]"));
+  const pause = () => new Promise(r => setTimeout(r, 300));
+  if (!inputs.length) return JSON.stringify({inputs: 0});
+  inputs[0].click();
+  await pause();
+  const hidden = fronts.map(r => !r.visible);
+  inputs[0].click();
+  await pause();
+  return JSON.stringify({inputs: inputs.length, hidden, restored: fronts.every(r => r.visible)});
 })()
 """
 
@@ -271,8 +365,70 @@ def _problems_from_events(events: list[dict], session: str) -> list[str]:
     return out
 
 
+def _evaluate(browser: DevToolsPipe, session: str, expression: str) -> dict:
+    result = browser.send("Runtime.evaluate", {"expression": expression, "awaitPromise": True,
+                                               "returnByValue": True}, session=session, timeout=60)
+    if "exceptionDetails" in result:
+        raise RuntimeError(result["exceptionDetails"].get("exception", {}).get("description")
+                           or result["exceptionDetails"].get("text"))
+    return json.loads(result.get("result", {}).get("value") or "{}")
+
+
+def check_explorer(browser: DevToolsPipe, session: str) -> tuple[bool, list[str]]:
+    """(page holds the explorer, problems) for the page open in ``session``."""
+    try:
+        setup = _evaluate(browser, session, EXPLORER_SETUP_JS)
+    except RuntimeError as e:
+        return True, [f"explorer: setup failed: {e}"]
+    if not setup.get("present"):
+        return False, []
+    problems = []
+    if not setup.get("bokeh"):
+        return True, ["explorer: BokehJS did not load"]
+    scripts = setup.get("bokeh_scripts", [])
+    if not scripts or any(not (s == "inline" or s.startswith("file:")) for s in scripts):
+        problems.append(f"explorer: BokehJS not served by the site itself: {scripts}")
+    if not setup.get("canvases"):
+        return True, problems + ["explorer: no canvas of non-zero size (plot did not render)"]
+    targets = setup.get("targets", [])
+    if setup.get("fronts", 0) < 2 or len(targets) < 2:
+        return True, problems + [f"explorer: {setup.get('fronts', 0)} fronts, "
+                                 f"{len(targets)} designs to point at"]
+
+    def state(t):
+        return _evaluate(browser, session,
+                         f"{EXPLORER_STATE_JS}({json.dumps(t['name'])}, {int(t['i'])})")
+
+    def mouse(kind, t, **extra):
+        browser.send("Input.dispatchMouseEvent", {"type": kind, "x": t["x"], "y": t["y"],
+                                                  **extra}, session=session)
+
+    hover, tap = targets
+    before = state(hover)["shown"]
+    mouse("mouseMoved", hover)
+    browser.drain(0.5)
+    after = state(hover)
+    if after["shown"] == before or after["shown"] != after["design"]:
+        problems.append(f"explorer: hovering {hover['name']} #{hover['i']} did not draw its "
+                        f"response (shown {after['shown']}, design {after['design']})")
+    mouse("mouseMoved", tap)
+    for kind in ("mousePressed", "mouseReleased"):
+        mouse(kind, tap, button="left", buttons=1 if kind == "mousePressed" else 0,
+              clickCount=1)
+    browser.drain(0.5)
+    clicked = state(tap)
+    if clicked["selected"] != [tap["i"]] or clicked["shown"] != clicked["design"]:
+        problems.append(f"explorer: clicking {tap['name']} #{tap['i']} did not select it and "
+                        f"draw its response ({clicked})")
+    boxes = _evaluate(browser, session, EXPLORER_BOXES_JS)
+    if boxes.get("hidden", [])[:1] != [True] or any(boxes.get("hidden", [])[1:]) \
+            or not boxes.get("restored"):
+        problems.append(f"explorer: the chi check boxes do not hide and show the fronts ({boxes})")
+    return True, problems
+
+
 def check_pages(site: Path, pages: list[Path], chromium: str, shots: Path | None,
-                shoot: list[str], timeout: float) -> list[str]:
+                shoot: list[str], timeout: float, require_explorer: bool = True) -> list[str]:
     problems = []
     profile = tempfile.mkdtemp(prefix="check-site-chromium-")
     log_path = Path(profile) / "chromium.log"
@@ -280,6 +436,7 @@ def check_pages(site: Path, pages: list[Path], chromium: str, shots: Path | None
         browser = DevToolsPipe(chromium, profile, log)
         try:
             landing = (site / "index.html").resolve()
+            explorers = 0
             for page in pages:
                 rel = page.relative_to(site)
                 target = browser.send("Target.createTarget", {"url": "about:blank"})["targetId"]
@@ -306,6 +463,9 @@ def check_pages(site: Path, pages: list[Path], chromium: str, shots: Path | None
                     problems.append(f"{rel}: MathJax {info['mathjax']}")
                 if info.get("mjx_errors"):
                     problems.append(f"{rel}: {info['mjx_errors']} MathJax formula errors")
+                has_explorer, found = check_explorer(browser, session)
+                explorers += has_explorer
+                problems += [f"{rel}: {p}" for p in found]
                 browser.drain(0.2)
                 problems += [f"{rel}: {p}" for p in _problems_from_events(browser.events, session)]
                 browser.events = [e for e in browser.events if e.get("sessionId") != session]
@@ -324,6 +484,8 @@ def check_pages(site: Path, pages: list[Path], chromium: str, shots: Path | None
         finally:
             browser.close()
     shutil.rmtree(profile, ignore_errors=True)
+    if require_explorer and not explorers:
+        problems.append("no page holds the front explorer (an element of class fosp-explorer)")
     return problems
 
 
@@ -333,7 +495,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--screenshots", type=Path, default=None, help="folder for PNG screenshots")
     ap.add_argument("--shoot", action="append", default=None,
                     help="also screenshot pages whose path contains this (repeatable); "
-                         "default: the Fig. 5 chapter ('04-')")
+                         "default: the Fig. 5 chapter ('04-') and the front explorer ('A3-')")
+    ap.add_argument("--no-explorer", action="store_true",
+                    help="do not require a page with the front explorer")
     ap.add_argument("--chromium", default=shutil.which("chromium") or "chromium")
     ap.add_argument("--timeout", type=float, default=30.0, help="seconds per page load")
     args = ap.parse_args(argv)
@@ -350,7 +514,8 @@ def main(argv: list[str] | None = None) -> int:
     problems, pages = check_links(site)
     # Search and index pages carry no content of ours but are checked for links above.
     problems += check_pages(site, pages, args.chromium, args.screenshots,
-                            args.shoot if args.shoot is not None else ["04-"], args.timeout)
+                            args.shoot if args.shoot is not None else ["04-", "A3-"],
+                            args.timeout, require_explorer=not args.no_explorer)
     for p in problems:
         print(f"problem: {p}")
     print(f"{len(pages)} pages checked, {len(problems)} problems")
