@@ -231,7 +231,7 @@ fronts.forEach((r, k) => { r.visible = on.has(k); });
 """
 
 
-def build_explorer(data: FrontResponses, width: int = 700, initial: float | None = 1.0):
+def build_explorer(data: FrontResponses, width: int = 660, initial: float | None = 1.0):
     """The explorer's Bokeh layout: fronts, chi check boxes, y(t), u(t) and a caption line.
 
     Parameters
@@ -385,7 +385,7 @@ def _deterministic_ids(prefix: str) -> Iterator[None]:
         settings.simple_ids.unset_value()
 
 
-def explorer_html(data: FrontResponses, width: int = 700, prefix: str = "fosp-explorer") -> str:
+def explorer_html(data: FrontResponses, width: int = 660, prefix: str = "fosp-explorer") -> str:
     """Render the explorer to one self-contained HTML fragment.
 
     The fragment holds BokehJS (core and widgets, inline), the document as
