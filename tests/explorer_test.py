@@ -230,3 +230,26 @@ def test_other_scenario_is_used():
     f["energy"] = np.array([1.0])
     d = E.front_responses(f, scenario=sc).designs[0.8]
     assert d["t"][0][-1] == pytest.approx(200.0)
+
+
+def test_stored_paper_front_round_trips():
+    """On the stored paper sweep (skipped without it): one chi's front, as the page shows it."""
+    from fosp_utils import results
+
+    try:
+        sweep = results.load_paper(compute=False)
+    except results.MissingResults:
+        pytest.skip("no stored paper sweep (make sweep, or set FOSP_RESULTS)")
+    table = sweep.table("front")
+    keep = np.isclose(table["chi"], 1.0)
+    front = {k: v[keep] for k, v in table.items()}
+    d = E.front_responses(front).designs[1.0]
+    # the same designs with the stored objectives, in increasing ITAE
+    order = np.argsort(front["itae"], kind="stable")
+    for k in ("kp", "ki", "lam", "itae", "energy"):
+        np.testing.assert_array_equal(d[k], front[k][order])
+    for k in range(len(d["kp"])):
+        full = simulate(d["kp"][k], d["ki"][k], d["lam"][k], 1.0)
+        assert full.itae == pytest.approx(d["itae"][k], rel=1e-9)
+        assert full.energy == pytest.approx(d["energy"][k], rel=1e-9)
+        assert d["u"][k].max() == pytest.approx(full.u.max(), abs=1e-4)
