@@ -4,7 +4,8 @@ The explorer is a Bokeh document: the Pareto fronts (J1 against J2, one
 renderer per chi, in the book's chi colours), a check box per chi, and the
 output ``y(t)`` and controller output ``u(t)`` of one design on the paper's
 scenario. Hovering a design shows its gains and objectives and draws its
-response; clicking it keeps it drawn. Everything the page needs is in the
+response, as does clicking it (for touch screens); the design drawn is ringed
+on the fronts. Everything the page needs is in the
 page: BokehJS inline, the responses precomputed here by the exact simulator
 and decimated, and small CustomJS callbacks that swap the drawn response. No
 server, kernel or network is involved.
@@ -270,8 +271,8 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
     fronts_plot = figure(width=width, height=380, name="fosp-fronts-plot",
                          x_axis_label="J1 = ITAE (s²)", y_axis_label="J2 = energy of u",
                          tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above",
-                         title="Pareto fronts: hover a design to draw its response, "
-                               "click to keep it")
+                         title="Pareto fronts: hover or click a design to draw its "
+                               "response (ringed)")
     resp = ColumnDataSource(data={"t": [], "y": [], "u": []}, name="fosp-response")
     shown = ColumnDataSource(data={"itae": [], "energy": []}, name="fosp-shown")
     info = Div(text="", width=width, name="fosp-info")

@@ -21,7 +21,7 @@ Two passes:
 A page holding the front explorer (:mod:`fosp_utils.explorer`) must also load
 BokehJS from the page or the site, render its plots on canvases of non-zero
 size, draw a design's response when the (real, DevTools-dispatched) mouse
-hovers it, select and keep it when clicked, and hide a front when its chi check
+hovers it, select it and draw its response when clicked, and hide a front when its chi check
 box is cleared. At least one page must hold the explorer (``--no-explorer``
 lifts this).
 
