@@ -5,110 +5,238 @@ so a new one is one function pair and one dictionary entry.
 
 ``sweep``
     Run the MO-GA sweep over chi (default: the paper's experiment, chi in
-    {0.2, ..., 1.8}, one seed) into ``results/``; see :mod:`fosp_utils.sweep`.
-    Jobs run on a local process pool, or with ``--scheduler`` on a
-    dask.distributed cluster (:mod:`fosp_utils.cluster`). The exit status is
-    0 when every job has its file, 1 when some job failed every attempt
-    (listed on stderr with its configuration), 2 for a bad configuration.
+    {0.2, ..., 1.8}, one seed, the paper's plant and scenario) into
+    ``results/``; see :mod:`fosp_utils.sweep`. Jobs run on a local process
+    pool, or with ``--scheduler`` on a dask.distributed cluster
+    (:mod:`fosp_utils.cluster`). Every argument is checked before anything
+    runs. The exit status is 0 when every job has its file, 1 when some job
+    failed every attempt (listed on stderr with its configuration), 2 for a
+    bad configuration or output folder, 130 after SIGINT (Ctrl-C) and 143
+    after SIGTERM; an interrupted sweep keeps the files of its finished jobs
+    and resumes when run again.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-__all__ = ["main", "build_parser", "COMMANDS"]
+__all__ = ["main", "build_parser", "COMMANDS", "LIMITS"]
+
+#: Upper bounds of the sweep's counts (documented in ``sweep --help``).
+LIMITS = {"seeds": 100_000, "first_seed": 10**9, "workers": 1024, "retries": 100,
+          "pop": 100_000, "gens": 100_000}
+
+
+def _floats(text: str, names: Sequence[str]) -> dict[str, float]:
+    parts = text.split(",")
+    if len(parts) != len(names):
+        raise argparse.ArgumentTypeError(f"expected {','.join(names)} (got {text!r})")
+    try:
+        return {n: float(p) for n, p in zip(names, parts, strict=True)}
+    except ValueError:
+        msg = f"expected numbers {','.join(names)}, got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+
+
+def _plant(text: str) -> dict[str, float]:
+    return _floats(text, ("K", "T", "n"))
 
 
 def _add_sweep(p: argparse.ArgumentParser) -> None:
+    from fosp_utils.experiment import METHODS, OBJECTIVES, PAPER_CHIS
     from fosp_utils.moga import ENGINES, MUTATIONS, PAPER_SETTINGS
-    from fosp_utils.sweep import METHODS, OBJECTIVES, PAPER_CHIS
+    from fosp_utils.scenario import PAPER_SCENARIO as S
 
+    L = LIMITS
+    p.formatter_class = argparse.RawDescriptionHelpFormatter
+    p.epilog = "objectives:\n" + "\n".join(
+        f"  {e.name}{' (' + ', '.join(e.aliases) + ')' if e.aliases else ''}: {e.summary}"
+        for e in OBJECTIVES.values())
     p.add_argument("--chi", type=float, nargs="+", default=list(PAPER_CHIS), metavar="X",
                    help="predictor orders (default: 0.2 0.4 ... 1.8)")
     p.add_argument("--seeds", type=int, default=1, metavar="N",
-                   help="replicates per chi, seed indices FIRST..FIRST+N-1 (default 1)")
+                   help=f"replicates per chi, seed indices FIRST..FIRST+N-1 (default 1, "
+                        f"at most {L['seeds']})")
     p.add_argument("--first-seed", type=int, default=0, metavar="FIRST",
-                   help="first seed index (default 0)")
+                   help=f"first seed index (default 0, at most {L['first_seed']})")
     p.add_argument("--workers", type=int, default=None, metavar="N",
                    help="worker processes of the local pool or of --scheduler local-cluster "
-                        "(default: all cores); not allowed with a scheduler address")
+                        f"(default: all cores, at most {L['workers']}); not allowed with a "
+                        "scheduler address")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="run the jobs on a dask.distributed cluster: a scheduler address "
-                        "(tcp://HOST:8786) or 'local-cluster' for a LocalCluster on this machine")
+                        "(tcp://HOST:8786, tls://HOST:8786) or 'local-cluster' for a "
+                        "LocalCluster on this machine")
     p.add_argument("--retries", type=int, default=2, metavar="N",
-                   help="resubmissions of a job that failed or lost its worker (default 2)")
+                   help=f"resubmissions of a job that failed or lost its worker (default 2, "
+                        f"at most {L['retries']})")
     p.add_argument("--out", default="results", metavar="DIR",
-                   help="result root directory (default results/)")
+                   help="result root directory, a writable folder or one that can be "
+                        "created (default results/)")
     p.add_argument("--engine", choices=sorted(ENGINES), default=PAPER_SETTINGS.engine)
     p.add_argument("--pop", type=int, default=PAPER_SETTINGS.pop_size, metavar="N",
-                   help="population size (default 30)")
+                   help=f"population size (default 30, at most {L['pop']})")
     p.add_argument("--gens", type=int, default=PAPER_SETTINGS.generations, metavar="N",
-                   help="generations (default 20)")
+                   help=f"generations (default 20, at most {L['gens']})")
     p.add_argument("--method", choices=METHODS, default="exact",
                    help="simulation method (default exact)")
     p.add_argument("--mutation", choices=sorted(MUTATIONS), default=PAPER_SETTINGS.mutation,
                    help="gamultiobj mutation operator (default adaptfeasible)")
     p.add_argument("--mutation-rate", type=float, default=PAPER_SETTINGS.mutation_rate,
                    metavar="P", help="per-gene rate of --mutation uniform (default 0.05)")
-    p.add_argument("--objective", choices=sorted(OBJECTIVES), default="evaluate",
-                   help="'evaluate' is the paper's problem; others are cheap test problems")
+    names = sorted({n for e in OBJECTIVES.values() for n in (e.name, *e.aliases)})
+    p.add_argument("--objective", choices=names, default="evaluate",
+                   help="what the GA minimises (default evaluate, the paper's problem; "
+                        "see the list below)")
+    p.add_argument("--plant", type=_plant, default=None, metavar="K,T,N",
+                   help="plant K/(Ts+1)^N (default the paper's 1,20,4)")
+    p.add_argument("--model", type=_plant, default=None, metavar="K,T,N",
+                   help="the predictor's model of the plant (default: the plant itself)")
+    for flag, field, unit in (("--t-r", "t_r", "s"), ("--r", "r", ""), ("--t-d", "t_d", "s"),
+                              ("--d", "d", ""), ("--t-end", "t_end", "s"),
+                              ("--dt", "dt", "s")):
+        what = {"t_r": "set-point step time", "r": "set-point step size",
+                "t_d": "input-disturbance step time", "d": "input-disturbance step size",
+                "t_end": "horizon", "dt": "time step"}[field]
+        p.add_argument(flag, type=float, default=getattr(S, field), dest=field,
+                       metavar="X" if not unit else "SEC",
+                       help=f"scenario: {what} (default {getattr(S, field):g}{' ' + unit})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _run_sweep(args: argparse.Namespace) -> int:
-    from fosp_utils.moga import GASettings
-    from fosp_utils.sweep import make_jobs, run_sweep
+def _count(name: str, value: int, lo: int) -> None:
+    hi = LIMITS[name]
+    if not lo <= value <= hi:
+        raise ValueError(f"--{name.replace('_', '-')} must be in [{lo}, {hi}], got {value}")
 
+
+def _check_out(out: str) -> Path:
+    """``--out`` as a path, if it is a writable folder or one that can be created."""
+    if not out.strip():
+        raise ValueError("--out must name a folder, got an empty string")
+    path = Path(out)
+    if os.path.islink(path) and not path.exists():
+        raise ValueError(f"--out {out}: a dangling symbolic link")
+    if path.exists():
+        if not path.is_dir():
+            raise ValueError(f"--out {out}: exists and is not a folder")
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise ValueError(f"--out {out}: folder is not writable")
+        return path
+    parent = path.absolute().parent
+    while not parent.exists():
+        if os.path.islink(parent):
+            raise ValueError(f"--out {out}: {parent} is a dangling symbolic link")
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ValueError(f"--out {out}: cannot be created, {parent} is not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out}: cannot be created, {parent} is not writable")
+    return path
+
+
+class _Stop(KeyboardInterrupt):
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+def _raise_stop(signum: int, frame: object) -> None:
+    raise _Stop(signum)
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    from fosp_utils.experiment import job_grid
+    from fosp_utils.models import Plant
+    from fosp_utils.moga import GASettings
+    from fosp_utils.scenario import Scenario
+    from fosp_utils.sweep import SweepInterrupted, run_sweep
+
+    _count("seeds", args.seeds, 1)
+    _count("first_seed", args.first_seed, 0)
+    _count("retries", args.retries, 0)
+    _count("pop", args.pop, 1)
+    _count("gens", args.gens, 0)
+    if args.workers is not None:
+        _count("workers", args.workers, 1)
+    out = _check_out(args.out)
     settings = GASettings(engine=args.engine, pop_size=args.pop, generations=args.gens,
                           mutation=args.mutation, mutation_rate=args.mutation_rate)
-    jobs = make_jobs(args.chi, args.seeds, first_seed=args.first_seed, settings=settings,
-                     method=args.method, objective=args.objective)
-    if args.retries < 0:
-        raise ValueError(f"--retries must be >= 0, got {args.retries}")
+    plant = Plant(**args.plant) if args.plant else Plant()
+    model = Plant(**args.model) if args.model else None
+    scenario = Scenario(t_r=args.t_r, r=args.r, t_d=args.t_d, d=args.d, t_end=args.t_end,
+                        dt=args.dt)
+    jobs = job_grid(args.chi, args.seeds, first_seed=args.first_seed, settings=settings,
+                    method=args.method, objective=args.objective, plant=plant, model=model,
+                    scenario=scenario)
+    first = next(iter(jobs))
     workers = args.workers if args.workers is not None else os.cpu_count() or 1
-    if args.scheduler is None:
-        report = run_sweep(jobs, args.out, workers=workers,
-                           progress=not args.no_progress, in_process=False,
-                           retries=args.retries)
-    else:
-        # Imported only here: dask and distributed are needed for --scheduler only.
-        try:
-            from fosp_utils.cluster import LOCAL_CLUSTER, ClusterError, connect
-        except ImportError as e:
-            print(f"python -m fosp_utils sweep: error: --scheduler needs the dask and "
-                  f"distributed packages of environment.lock ({e})", file=sys.stderr)
-            return 2
-
-        if args.workers is not None and args.scheduler != LOCAL_CLUSTER:
-            raise ValueError("--workers applies to the local pool and to --scheduler "
-                             "local-cluster; a cluster's workers are those started on it")
-        try:
-            with connect(args.scheduler, workers=workers) as ex:
-                report = run_sweep(jobs, args.out, executor=ex, progress=not args.no_progress,
-                                   retries=args.retries)
-        except ClusterError as e:
-            print(f"python -m fosp_utils sweep: error: {e}", file=sys.stderr)
-            return 2
+    # SIGTERM, like Ctrl-C, stops the sweep with its finished jobs saved.
+    previous = {s: signal.signal(s, _raise_stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        if args.scheduler is None:
+            report = run_sweep(jobs, out, workers=workers,
+                               progress=not args.no_progress, in_process=False,
+                               retries=args.retries)
+        else:
+            status = _on_cluster(args, jobs, out, workers)
+            if isinstance(status, int):
+                return status
+            report = status
+    except SweepInterrupted as e:
+        name = signal.Signals(e.signum).name
+        written = sum(o.status in ("computed", "stale", "rejected") for o in e.report.outcomes)
+        print(f"python -m fosp_utils sweep: interrupted by {name}; {written} jobs written "
+              f"in this run are saved in {first.path(out).parent}; rerun the same command to "
+              "resume", file=sys.stderr)
+        return 128 + e.signum
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
     rate = report.n_evaluations / report.seconds if report.seconds > 0 else 0.0
     failed = report.count("failed")
+    n = len(report.outcomes)
     print(
-        f"{len(jobs)} jobs: {report.count('computed')} computed, {report.count('cached')} cached, "
+        f"{n} jobs: {report.count('computed')} computed, {report.count('cached')} cached, "
         f"{report.count('stale')} stale, {report.count('rejected')} rejected, {failed} failed; "
         f"{report.n_evaluations} evaluations in {report.seconds:.1f} s ({rate:.0f}/s); "
-        f"results in {jobs[0].path(args.out).parent}",
+        f"results in {first.path(out).parent}",
         file=sys.stderr,
     )
     if failed:
-        rest = "; the others have their files" if failed < len(jobs) else ""
-        print(f"{report.failure_summary()}\n{failed} of {len(jobs)} jobs failed{rest}. "
+        rest = "; the others have their files" if failed < n else ""
+        print(f"{report.failure_summary()}\n{failed} of {n} jobs failed{rest}. "
               f"Rerun the same command to retry only the failed ones "
-              f"(tracebacks in {Path(args.out) / 'sweep.log'}).", file=sys.stderr)
+              f"(tracebacks in {out / 'sweep.log'}).", file=sys.stderr)
         return 1
     return 0
+
+
+def _on_cluster(args: argparse.Namespace, jobs: object, out: Path, workers: int) -> object:
+    from fosp_utils.sweep import run_sweep
+
+    # Imported only here: dask and distributed are needed for --scheduler only.
+    try:
+        from fosp_utils.cluster import LOCAL_CLUSTER, ClusterError, connect
+    except ImportError as e:
+        print(f"python -m fosp_utils sweep: error: --scheduler needs the dask and "
+              f"distributed packages of environment.lock ({e})", file=sys.stderr)
+        return 2
+    if args.workers is not None and args.scheduler != LOCAL_CLUSTER:
+        raise ValueError("--workers applies to the local pool and to --scheduler "
+                         "local-cluster; a cluster's workers are those started on it")
+    try:
+        with connect(args.scheduler, workers=workers) as ex:
+            return run_sweep(jobs, out, executor=ex,  # type: ignore[arg-type]
+                             progress=not args.no_progress, retries=args.retries)
+    except ClusterError as e:
+        print(f"python -m fosp_utils sweep: error: {e}", file=sys.stderr)
+        return 2
 
 
 #: Sub-commands: name -> (add its arguments, run it and return the exit status).

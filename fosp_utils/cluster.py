@@ -5,9 +5,9 @@ CLI imports it only when ``--scheduler`` is given, so ``import fosp_utils``
 and the default (process-pool) sweep work without them.
 
 What travels. To a worker goes one task per job: the pickled
-:class:`~fosp_utils.sweep.Job` (numbers and strings: chi, seed index, GA
+:class:`~fosp_utils.experiment.Job` (numbers and strings: chi, seed index, GA
 settings, bounds, plant, scenario) and a *reference* to
-:func:`fosp_utils.sweep.compute_job`. No code is shipped: the worker imports
+:func:`fosp_utils.executors.compute_job`. No code is shipped: the worker imports
 ``fosp_utils`` from its own environment, which must therefore be the same
 package and lock as the client's (:meth:`DaskExecutor.check` refuses the
 sweep otherwise). Back comes the job's result document; the client checks
@@ -34,15 +34,9 @@ import dask
 import distributed
 from distributed.protocol.compression import get_compression_settings
 
-from fosp_utils.sweep import (
-    ComputedJob,
-    Job,
-    JobExecutor,
-    code_version,
-    compute_job,
-    package_versions,
-    single_thread_env,
-)
+from fosp_utils.executors import ComputedJob, JobExecutor, compute_job, single_thread_env
+from fosp_utils.experiment import Job
+from fosp_utils.store import code_version, package_versions
 
 __all__ = [
     "LOCAL_CLUSTER",

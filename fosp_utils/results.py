@@ -20,20 +20,20 @@ cores) when a file is missing or unusable; :func:`load_seeds` never does (it
 would take minutes) and raises :class:`MissingResults` naming the ``make``
 target instead.
 
-Which files are usable. A file must pass :func:`fosp_utils.sweep.read_result`
-(schema, checksum) and carry exactly the job's configuration. By default a
-file written by another version of the package source is still used: the
-source hash of :func:`fosp_utils.sweep.code_version` covers every module of
-the package, including ones that cannot change a result (this one, the
-chapters' helpers, modules added by later work), so requiring it here would
-make the book recompute or refuse its results after every unrelated edit.
-The ``make`` targets that build the book first run the sweeps, which apply
-the strict rule (``current=True`` here: same code and packages) and redo
-stale runs; the reproducibility appendix reports which code and packages
-wrote the files the book shows.
+Which files are usable. The rule is :func:`fosp_utils.store.inspect`, the
+one the sweep applies before reusing a file: a regular file, strict JSON of
+the result schema, a matching checksum, and exactly the job's
+configuration. Only the names a sweep writes are read; stray files (copies,
+editor backups, folders) in a result folder are ignored. By default a file
+written by other code or packages ("stale") is still used: the book then
+shows it while ``make sweep`` would recompute it; ``current=True`` refuses
+it too. The source hash covers only the modules that can change a number
+(:data:`fosp_utils.store.RESULT_CODE`), so editing the sweep, the CLI or
+this module does not make results stale. The reproducibility appendix
+reports which code and packages wrote the files the book shows.
 
 A loaded sweep is a :class:`Sweep`: the verified documents of
-:func:`fosp_utils.sweep.read_result` plus tidy tables, i.e. one dict of
+:func:`fosp_utils.store.read_result` plus tidy tables, i.e. one dict of
 equal-length numpy columns per table kind, with ``chi`` and ``seed_index``
 columns so that every row says which run it came from.
 """
@@ -49,19 +49,19 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils.experiment import PAPER_CHIS, Job, make_jobs
 from fosp_utils.moga import GASettings
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.stats import Box
-from fosp_utils.sweep import (
-    PAPER_CHIS,
-    Job,
-    ResultError,
+from fosp_utils.store import (
     code_version,
-    make_jobs,
+    decode_tables,
+    inspect,
     package_versions,
     read_result,
-    run_sweep,
+    result_paths,
 )
+from fosp_utils.sweep import run_sweep
 
 __all__ = [
     "RESULTS_ENV",
@@ -107,7 +107,7 @@ class SweepSpec:
     make_target : str
         The ``make`` target that (re)produces it, quoted in error messages.
     job_options : mapping
-        Further :class:`fosp_utils.sweep.Job` fields (default: the paper's
+        Further :class:`fosp_utils.experiment.Job` fields (default: the paper's
         settings, bounds, plant, scenario and exact method).
     """
 
@@ -159,7 +159,7 @@ class Sweep:
     ----------
     directory : Path
     docs : tuple of dict
-        As returned by :func:`fosp_utils.sweep.read_result`.
+        As returned by :func:`fosp_utils.store.read_result`.
     """
 
     directory: Path
@@ -238,18 +238,22 @@ class Sweep:
 def load_sweep(directory: str | os.PathLike[str]) -> Sweep:
     """Read and verify every result file of one sweep folder (``<out>/<tag>``).
 
-    Only checksums and schema are verified (:func:`fosp_utils.sweep.read_result`);
-    use :func:`check_sweep` to compare with the current code.
+    Only the names a sweep writes (``chi<chi>_seed<NNN>.json``) are read;
+    stray files are ignored. Only the file itself is verified
+    (:func:`fosp_utils.store.read_result`): the folder may hold any runs,
+    complete or not. The book's chapters use :func:`load` (or
+    :func:`load_paper`, :func:`load_seeds`), which checks that exactly the
+    runs of a sweep are there with its configuration.
 
     Raises
     ------
     MissingResults
         If the folder does not exist or holds no result file.
-    fosp_utils.sweep.ResultError
-        On the first unreadable or corrupt file.
+    fosp_utils.store.ResultError
+        On the first unreadable or invalid file.
     """
     directory = Path(directory)
-    paths = sorted(directory.glob("chi*_seed*.json"))
+    paths = result_paths(directory)
     if not paths:
         raise MissingResults(f"no result files in {directory}")
     docs = [read_result(p) for p in paths]
@@ -257,49 +261,30 @@ def load_sweep(directory: str | os.PathLike[str]) -> Sweep:
     return Sweep(directory, tuple(docs))
 
 
+def _verdicts(jobs: Sequence[Job], out: str | os.PathLike[str], current: bool) -> list:
+    code, packages = code_version(), package_versions()
+    return [inspect(j, j.path(out), code, packages) for j in jobs]
+
+
+def _problem(v: object, current: bool) -> str | None:
+    if v.status == "cached" or (v.status == "stale" and not current):  # type: ignore[attr-defined]
+        return None
+    return v.reason  # type: ignore[attr-defined]
+
+
 def check_sweep(jobs: Sequence[Job], out: str | os.PathLike[str], *,
                 current: bool = False) -> list[str]:
     """Problems that keep stored results of ``jobs`` under ``out`` from being used.
 
-    A job's file must exist, pass :func:`~fosp_utils.sweep.read_result` and
-    carry the job's configuration; with ``current=True`` also the current
-    code and package versions (the rule :func:`fosp_utils.sweep.run_sweep`
-    applies before reusing a file).
+    A job's file must pass :func:`fosp_utils.store.inspect` (the sweep's
+    rule) as ``cached``, or as ``stale`` unless ``current=True``.
 
     Returns
     -------
     list of str
         One message per unusable job; empty when all are usable.
     """
-    code, packages = (code_version(), package_versions()) if current else (None, None)
-    problems = []
-    for job in jobs:
-        path = job.path(out)
-        if not path.exists():
-            problems.append(f"{path}: missing")
-            continue
-        try:
-            doc = read_result(path)
-        except ResultError as e:
-            problems.append(str(e))
-            continue
-        # read_result decodes the tables only; the configuration is stored as
-        # written, so compare it with the job's after the same JSON encoding.
-        if _plain(doc["config"]) != _plain(job.config()):
-            problems.append(f"{path}: configuration differs from the sweep's")
-        elif not current:
-            continue
-        elif doc["code"] != code:
-            problems.append(f"{path}: written by other code ({doc['code']['source_sha256'][:12]})")
-        elif doc["packages"] != packages:
-            problems.append(f"{path}: written with other packages ({doc['packages']})")
-    return problems
-
-
-def _plain(obj: object) -> object:
-    import json
-
-    return json.loads(json.dumps(obj, sort_keys=True, default=float))
+    return [p for v in _verdicts(jobs, out, current) if (p := _problem(v, current))]
 
 
 def load(spec: SweepSpec, root: str | os.PathLike[str] | None = None, *,
@@ -341,13 +326,7 @@ def load(spec: SweepSpec, root: str | os.PathLike[str] | None = None, *,
     jobs = spec.jobs()
     problems = check_sweep(jobs, out, current=current)
     if problems and not compute:
-        shown = "\n  ".join(problems[:5])
-        more = f"\n  ... and {len(problems) - 5} more" if len(problems) > 5 else ""
-        raise MissingResults(
-            f"{len(problems)} of the {len(jobs)} runs of the '{spec.name}' sweep are missing or "
-            f"stale under {out}:\n  {shown}{more}\n"
-            f"Produce them from the repository root with `{spec.make_target}`, then rerun."
-        )
+        raise MissingResults(_missing_message(spec, out, problems, len(jobs)))
     if problems:
         n = workers or os.cpu_count() or 1
         with warnings.catch_warnings():
@@ -355,14 +334,21 @@ def load(spec: SweepSpec, root: str | os.PathLike[str] | None = None, *,
             # must not print that on stderr (it fails the book build).
             warnings.simplefilter("ignore", RuntimeWarning)
             run_sweep(jobs, out, workers=n, progress=False, in_process=n == 1)
-        left = check_sweep(jobs, out, current=current)
-        if left:
-            raise MissingResults("computing the sweep left unusable runs:\n  " + "\n  ".join(left))
-    wanted = {(j.chi, j.seed_index) for j in jobs}
-    found = load_sweep(spec.directory(root))
-    docs = tuple(d for d in found.docs
-                 if (float(d["config"]["chi"]), int(d["config"]["seed_index"])) in wanted)
-    return Sweep(found.directory, docs)
+    verdicts = _verdicts(jobs, out, current)
+    left = [p for v in verdicts if (p := _problem(v, current))]
+    if left:
+        raise MissingResults(_missing_message(spec, out, left, len(jobs)))
+    docs = [decode_tables(v.doc) for v in verdicts]
+    docs.sort(key=lambda d: (d["config"]["chi"], d["config"]["seed_index"]))
+    return Sweep(spec.directory(root), tuple(docs))
+
+
+def _missing_message(spec: SweepSpec, out: Path, problems: list[str], n: int) -> str:
+    shown = "\n  ".join(problems[:5])
+    more = f"\n  ... and {len(problems) - 5} more" if len(problems) > 5 else ""
+    return (f"{len(problems)} of the {n} runs of the '{spec.name}' sweep are missing, invalid "
+            f"or stale under {out}:\n  {shown}{more}\n"
+            f"Produce them from the repository root with `{spec.make_target}`, then rerun.")
 
 
 def load_paper(root: str | os.PathLike[str] | None = None, *, compute: bool = True,

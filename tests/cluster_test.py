@@ -74,9 +74,9 @@ class PatchToy(distributed.WorkerPlugin):
         self.victim, self.mode, self.marker = victim, mode, marker
 
     def setup(self, worker):
-        from fosp_utils import sweep as s
+        from fosp_utils import toy_problems as s
 
-        original = s.OBJECTIVES["toy"]
+        original = s.toy
         victim, mode, marker = self.victim, self.mode, self.marker
 
         def factory(job):
@@ -94,7 +94,7 @@ class PatchToy(distributed.WorkerPlugin):
 
             return g
 
-        s.OBJECTIVES["toy"] = factory
+        s.toy = factory
 
 
 def test_local_cluster_files_equal_pool_files(shared_client, tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import fosp_utils
-from fosp_utils import results, sweep
+from fosp_utils import experiment, results, store, sweep
 from fosp_utils.moga import GASettings
 
 SMALL = GASettings(pop_size=8, generations=2)
@@ -79,9 +79,9 @@ def test_stale_and_corrupt_runs_are_reported_then_recomputed(tmp_path):
     doc = json.loads(stale.read_text())
     doc["code"]["source_sha256"] = "0" * 64  # "written by other code", checksum redone
     doc.pop("payload_sha256")
-    doc = sweep._encode(doc)
+    doc = store.encode(doc)
     doc["payload_sha256"] = __import__("hashlib").sha256(
-        sweep._canonical(doc).encode()).hexdigest()
+        experiment.canonical(doc).encode()).hexdigest()
     stale.write_text(json.dumps(doc))
     jobs[1].path(tmp_path / "toy").write_text("{ not json")
     problems = results.check_sweep(jobs, tmp_path / "toy", current=True)

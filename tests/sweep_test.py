@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from fosp_utils import moga, sweep
+from fosp_utils import experiment, moga, sweep
 from fosp_utils.__main__ import main
 from fosp_utils.moga import GASettings
 
@@ -29,7 +29,7 @@ def test_file_round_trips_every_float_and_inf(tmp_path):
     job = sweep.Job(chi=1.6, objective="toy", settings=SMALL)
     sweep.run_job(job, tmp_path)
     doc = sweep.read_result(job.path(tmp_path))
-    res = moga.run(sweep.OBJECTIVES["toy"](job), job.space, job.settings, job.seed)
+    res = moga.run(experiment.objective_function(job), job.space, job.settings, job.seed)
     ev = doc["evaluations"]
     X = np.column_stack([ev["kp"], ev["ki"], ev["lam"]])
     F = np.column_stack([ev["itae"], ev["energy"]])
@@ -71,7 +71,7 @@ def test_resume_after_a_killed_run_reuses_finished_jobs(tmp_path):
     # write in progress.
     first = sweep.run_sweep(jobs[:2], tmp_path, progress=False)
     assert first.count("computed") == 2
-    (jobs[2].path(tmp_path).parent / ".tmp-abc.json").write_text("{")
+    (jobs[2].path(tmp_path).parent / f".tmp-{jobs[2].filename}.1-dead").write_text("{")
     before = {j.path(tmp_path): (j.path(tmp_path).read_bytes(), j.path(tmp_path).stat().st_mtime_ns)
               for j in jobs[:2]}
     report = sweep.run_sweep(jobs, tmp_path, workers=2, progress=False)
@@ -90,7 +90,7 @@ def _rewrite(path, edit):
     edit(doc)
     doc.pop("payload_sha256")
     doc["payload_sha256"] = __import__("hashlib").sha256(
-        sweep._canonical(doc).encode()).hexdigest()
+        experiment.canonical(doc).encode()).hexdigest()
     path.write_text(json.dumps(doc))
 
 

@@ -1,0 +1,345 @@
+"""Where sweep jobs run: one small executor interface, in-process and a local process pool.
+
+Jobs run through :class:`JobExecutor` (``submit(job) -> Future`` and, built
+on it, ``map_unordered(jobs)`` with bounded retries). This module has
+:class:`InProcessExecutor` and :class:`ProcessPoolJobExecutor` (``spawn``
+context, one BLAS thread per worker), the default;
+:mod:`fosp_utils.cluster` adds a dask.distributed one. Executors only
+compute: a job comes back as its result document (:func:`compute_job`) and
+the client writes the file, so no worker ever writes into the result tree.
+
+Pool workers ignore SIGINT (the client decides what an interrupt does) and
+exit by themselves when their parent process dies, so a killed sweep leaves
+no orphan workers.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import random
+import signal
+import threading
+import time
+import traceback
+from abc import ABC, abstractmethod
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+
+from fosp_utils.experiment import Job, objective_function
+from fosp_utils.store import result_document
+
+__all__ = [
+    "ComputedJob",
+    "JobRun",
+    "JobExecutor",
+    "InProcessExecutor",
+    "ProcessPoolJobExecutor",
+    "compute_job",
+    "single_thread_env",
+    "PARENT_POLL_SECONDS",
+]
+
+#: How often a pool worker checks that its parent is alive.
+PARENT_POLL_SECONDS = 0.25
+
+
+@dataclass(frozen=True)
+class ComputedJob:
+    """A finished job as it travels from a worker to the client.
+
+    ``document`` is :func:`fosp_utils.store.result_document`'s output (plain
+    JSON types, so it pickles exactly); ``seconds`` is the job's wall time
+    on the worker.
+    """
+
+    document: dict[str, object]
+    n_evaluations: int
+    seconds: float
+
+
+# DEAP's operators draw from the process-wide `random` state. One job at a
+# time per process keeps each job's stream its own even when an executor
+# runs several threads in one process (a dask worker with --nthreads > 1).
+_RANDOM_LOCK = threading.Lock()
+
+
+def compute_job(job: Job) -> ComputedJob:
+    """Run one job and return its result document; nothing is written.
+
+    This is the function executors send to their workers. The global
+    :mod:`random` state is saved and restored, so running a job in-process
+    leaves the caller's random stream untouched.
+    """
+    from fosp_utils.moga import run
+
+    with _RANDOM_LOCK:
+        state = random.getstate()
+        t0 = time.perf_counter()
+        try:
+            res = run(objective_function(job), job.space, job.settings, job.seed)
+        finally:
+            random.setstate(state)
+    doc = result_document(job, res)
+    return ComputedJob(doc, len(res.F_eval), time.perf_counter() - t0)
+
+
+@dataclass(frozen=True)
+class JobRun:
+    """A job's last word from :meth:`JobExecutor.map_unordered`.
+
+    ``result`` is ``None`` when every attempt failed; ``errors`` lists one
+    message per failed attempt (full tracebacks), oldest first.
+    """
+
+    job: Job
+    result: ComputedJob | None
+    errors: tuple[str, ...] = ()
+
+    @property
+    def attempts(self) -> int:
+        """Submissions made for this job."""
+        return len(self.errors) + (self.result is not None)
+
+
+def _describe(e: BaseException) -> str:
+    return "".join(traceback.format_exception(type(e), e, e.__traceback__)).rstrip()
+
+
+class JobExecutor(ABC):
+    """Where jobs run: ``submit(job)`` returns a :class:`concurrent.futures.Future`.
+
+    A subclass implements :meth:`submit` (and :meth:`close` if it holds
+    resources); the future's result is :func:`compute_job`'s
+    :class:`ComputedJob`. :meth:`map_unordered`, shared by all executors,
+    keeps at most :attr:`capacity` jobs in flight and resubmits failed ones.
+    Executors are context managers that call :meth:`close` on exit, and
+    :meth:`abort` instead when the block ends with an interrupt.
+    """
+
+    #: Shown in the log.
+    name: str = "executor"
+    #: Jobs in flight at once; ``None``: all.
+    capacity: int | None = None
+
+    @abstractmethod
+    def submit(self, job: Job) -> Future[ComputedJob]:
+        """Start ``job`` (:func:`compute_job`) somewhere; return its future."""
+
+    def check(self, code: dict[str, str], packages: dict[str, str]) -> None:  # noqa: B027
+        """Refuse, before any job runs, workers that would write other results.
+
+        The default does nothing: local executors run this very code.
+
+        Raises
+        ------
+        RuntimeError
+            If a worker has another code or package version than ``code`` and ``packages``.
+        """
+
+    def close(self) -> None:  # noqa: B027 -- executors without resources need nothing
+        """Release the workers; outstanding jobs are cancelled."""
+
+    def abort(self) -> None:
+        """Stop at once, dropping running jobs (an interrupt); default :meth:`close`."""
+        self.close()
+
+    def __enter__(self) -> JobExecutor:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, *exc: object) -> None:
+        if exc_type is not None and not issubclass(exc_type, Exception):
+            self.abort()
+        else:
+            self.close()
+
+    def _submit(self, job: Job) -> Future[ComputedJob]:
+        # A refused submission (pool broken beyond repair, scheduler gone)
+        # counts as a failed attempt of that job, not as the sweep's end.
+        try:
+            return self.submit(job)
+        except Exception as e:
+            fut: Future[ComputedJob] = Future()
+            fut.set_exception(e)
+            return fut
+
+    def map_unordered(self, jobs: Iterable[Job], *, retries: int = 0) -> Iterator[JobRun]:
+        """Run ``jobs`` (consumed lazily); yield each one's :class:`JobRun` as it finishes.
+
+        A job whose future raises (an exception in the job, a dead worker,
+        a lost connection) is resubmitted up to ``retries`` more times and
+        then yielded with ``result=None``; the other jobs carry on.
+        """
+        if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
+            raise ValueError(f"retries must be an integer >= 0, got {retries!r}")
+        todo = iter(jobs)
+        pending: dict[Future[ComputedJob], tuple[Job, list[str]]] = {}
+
+        def fill() -> None:
+            while self.capacity is None or len(pending) < self.capacity:
+                job = next(todo, None)
+                if job is None:
+                    return
+                pending[self._submit(job)] = (job, [])
+
+        try:
+            fill()
+            while pending:
+                done, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    job, errors = pending.pop(fut)
+                    try:
+                        result = fut.result()
+                    except Exception as e:
+                        errors.append(_describe(e))
+                        if len(errors) <= retries:
+                            pending[self._submit(job)] = (job, errors)
+                        else:
+                            yield JobRun(job, None, tuple(errors))
+                        continue
+                    yield JobRun(job, result, tuple(errors))
+                fill()
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+class InProcessExecutor(JobExecutor):
+    """Runs each job in this process, when submitted."""
+
+    name = "in-process"
+    capacity = 1  # so that results are yielded (and written) one by one
+
+    def submit(self, job: Job) -> Future[ComputedJob]:
+        """Run ``job`` now; the returned future is already done."""
+        fut: Future[ComputedJob] = Future()
+        try:
+            fut.set_result(compute_job(job))
+        except Exception as e:
+            fut.set_exception(e)
+        return fut
+
+
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+def single_thread_env() -> dict[str, str]:
+    """The BLAS/OpenMP thread variables for workers: ``"1"`` unless set in this environment."""
+    return {k: os.environ.get(k, "1") for k in _THREAD_VARS}
+
+
+@contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    # One evaluation is a chain of small FFTs and matrix products; BLAS
+    # threads only contend with the other workers for the cores (measured:
+    # 4.6 ms per evaluation with one thread, 19 ms with the default). The
+    # variables must be set before a worker imports numpy, i.e. at spawn;
+    # values the user set explicitly are kept.
+    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
+    os.environ.update(single_thread_env())
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(PARENT_POLL_SECONDS)
+        if os.getppid() != parent:
+            os._exit(1)  # orphaned: the sweep that wanted this result is gone
+
+
+def _worker_init() -> None:
+    # Ctrl-C reaches the whole foreground process group; the client handles
+    # it and stops the workers, which must not print tracebacks of their own.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The parent at start-up (the client, or the forkserver, which exits
+    # with the client): when it dies this process is re-parented.
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True,
+                     name="fosp-parent-watch").start()
+
+
+class ProcessPoolJobExecutor(JobExecutor):
+    """A local process pool of ``workers`` processes, each with one BLAS thread.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes, >= 1.
+    context : {"spawn", "forkserver"}
+        Start method; both start workers without copying this process's
+        threads or state.
+
+    Notes
+    -----
+    The thread variables (:func:`single_thread_env`) are set in this
+    process's environment from the first submission until :meth:`close`,
+    because the pool starts its workers lazily. A worker that dies breaks a
+    :class:`~concurrent.futures.ProcessPoolExecutor` for good: its jobs fail
+    with ``BrokenProcessPool`` (and are retried by :meth:`map_unordered`),
+    and the next submission starts a fresh pool. Each worker exits within
+    :data:`PARENT_POLL_SECONDS` of its parent's death, however the parent died.
+    """
+
+    def __init__(self, workers: int, context: str = "spawn") -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        if context not in ("spawn", "forkserver"):
+            raise ValueError(f"context must be 'spawn' or 'forkserver', got {context!r}")
+        self.workers, self.context = workers, context
+        # Enough queued to keep every worker busy, few enough that jobs are
+        # claimed (and generated) only shortly before they run.
+        self.capacity = 2 * workers
+        self.name = f"process pool ({workers} workers, {context})"
+        self._pool: ProcessPoolExecutor | None = None
+        self._env: ExitStack | None = None
+
+    def _start(self) -> ProcessPoolExecutor:
+        if self._env is None:
+            self._env = ExitStack()
+            self._env.enter_context(_single_threaded_children())
+        ctx = multiprocessing.get_context(self.context)
+        self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
+                                         initializer=_worker_init)
+        return self._pool
+
+    def submit(self, job: Job) -> Future[ComputedJob]:
+        """Queue ``job`` on the pool (restarting it if a worker died)."""
+        pool = self._pool or self._start()
+        try:
+            return pool.submit(compute_job, job)
+        except BrokenProcessPool:
+            pool.shutdown(wait=False, cancel_futures=True)
+            return self._start().submit(compute_job, job)
+
+    def _restore_env(self) -> None:
+        if self._env is not None:
+            self._env.close()
+            self._env = None
+
+    def close(self) -> None:
+        """Cancel queued jobs, wait for running ones, stop the workers, restore the environment."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+        self._restore_env()
+
+    def abort(self) -> None:
+        """Kill the workers now (their running jobs are lost) and restore the environment."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            # Python 3.11's pool has no public way to stop running work;
+            # its process table is the only handle on the workers.
+            for p in list(getattr(pool, "_processes", {}).values()):
+                if p.is_alive():
+                    p.kill()
+            pool.shutdown(wait=False, cancel_futures=True)
+        self._restore_env()

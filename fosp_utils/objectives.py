@@ -1,0 +1,63 @@
+"""The simulator-based objectives of the sweep: a job's designs scored on its loop.
+
+Registered in :data:`fosp_utils.experiment.OBJECTIVES`; a result file names
+its objective, so the function here is part of what the result-code hash
+covers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fosp_utils.experiment import Job
+from fosp_utils.moga import ObjectiveFn
+
+__all__ = ["loop_objective"]
+
+
+def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) -> ObjectiveFn:
+    """``f(X)``: two quantities of :func:`fosp_utils.simulate.evaluate` for each design.
+
+    Parameters
+    ----------
+    job : Job
+        Gives chi, plant, model, scenario and method; the columns of ``X``
+        are ``kp, ki, lam``.
+    measures : pair of str
+        Attributes of :class:`fosp_utils.simulate.Evaluation` returned as
+        the two objectives, e.g. ``("itae", "energy")`` (the paper's ITAE in
+        s^2 and control energy in s).
+
+    Returns
+    -------
+    callable
+        ``f(X) -> F`` of shape ``(m, 2)``; an unstable design scores ``inf``
+        in both columns.
+    """
+    # Imported here so that spawned workers pay for the simulator only when
+    # a job uses it.
+    from fosp_utils.simulate import evaluate
+
+    first, second = measures
+    plant, model, chi, method, scenario = job.plant, job.model, job.chi, job.method, job.scenario
+
+    def f(X: NDArray[np.float64]) -> NDArray[np.float64]:
+        out = np.empty((len(X), 2))
+        for i, (kp, ki, lam) in enumerate(X):
+            try:
+                ev = evaluate(float(kp), float(ki), float(lam), chi, plant=plant, model=model,
+                              method=method, scenario=scenario)
+            except Exception as e:
+                raise RuntimeError(
+                    f"evaluate failed for kp={kp!r}, ki={ki!r}, lam={lam!r}, chi={chi!r}, "
+                    f"method={method!r}"
+                ) from e
+            out[i] = ((getattr(ev, first), getattr(ev, second)) if ev.stable
+                      else (math.inf, math.inf))
+        return out
+
+    return f
