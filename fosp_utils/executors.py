@@ -250,21 +250,23 @@ def _single_threaded_children() -> Iterator[None]:
                 os.environ[k] = v
 
 
-def _watch_parent(parent: int) -> None:
-    while True:
-        time.sleep(PARENT_POLL_SECONDS)
-        if os.getppid() != parent:
+def _watch_parent() -> None:
+    # The sentinel of multiprocessing's parent handle reads EOF once the
+    # client (or, for forkserver, the server that dies with it) is gone,
+    # also if that happened before this worker finished starting: a check
+    # of os.getppid() against its value at start-up would miss that case.
+    parent = multiprocessing.parent_process()
+    while parent is not None:
+        if not parent.is_alive():
             os._exit(1)  # orphaned: the sweep that wanted this result is gone
+        time.sleep(PARENT_POLL_SECONDS)
 
 
 def _worker_init() -> None:
     # Ctrl-C reaches the whole foreground process group; the client handles
     # it and stops the workers, which must not print tracebacks of their own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # The parent at start-up (the client, or the forkserver, which exits
-    # with the client): when it dies this process is re-parented.
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True,
-                     name="fosp-parent-watch").start()
+    threading.Thread(target=_watch_parent, daemon=True, name="fosp-parent-watch").start()
 
 
 class ProcessPoolJobExecutor(JobExecutor):
