@@ -5,6 +5,9 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -188,3 +191,134 @@ def test_real_evaluate_smoke(tmp_path):
     k = int(np.flatnonzero(stable)[0])
     direct = evaluate(ev["kp"][k], ev["ki"][k], ev["lam"][k], 0.8)
     assert (direct.itae, direct.energy) == (ev["itae"][k], ev["energy"][k])
+
+
+# ---------------------------------------------------------------------------
+# The command line: arguments checked up front, plant and scenario options
+
+
+BASE = ["sweep", "--objective", "toy", "--chi", "0.5", "--pop", "8", "--gens", "2",
+        "--workers", "1", "--no-progress"]
+
+
+def _exit_status(args, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    return exc.value.code, capsys.readouterr().err
+
+
+def test_bad_out_exits_2_with_a_message(tmp_path, capsys):
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    dangling = tmp_path / "dangling"
+    dangling.symlink_to(tmp_path / "nowhere")
+    for out, what in (("", "empty"), (str(a_file), "not a folder"),
+                      (str(a_file / "under"), "not a folder"), (str(dangling), "dangling")):
+        status, err = _exit_status(BASE + ["--out", out], capsys)
+        assert status == 2 and what in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1
+    assert a_file.read_text() == "x" and not list(tmp_path.rglob("*.json"))
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write into any folder")
+def test_unwritable_out_exits_2(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        status, err = _exit_status(BASE + ["--out", str(locked / "r")], capsys)
+    finally:
+        locked.chmod(0o700)
+    assert status == 2 and "not writable" in err
+
+
+@pytest.mark.parametrize(("flag", "value", "name"), [
+    ("--seeds", "100001", "--seeds"), ("--seeds", "0", "--seeds"),
+    ("--first-seed", "-1", "--first-seed"), ("--retries", "101", "--retries"),
+    ("--workers", "0", "--workers"), ("--workers", "5000", "--workers"),
+    ("--pop", "1000000", "--pop"), ("--plant", "1,20", "--plant"),
+    ("--plant", "1,x,4", "--plant"), ("--t-end", "-5", "t_end"),
+])
+def test_counts_and_options_are_bounded(tmp_path, capsys, flag, value, name):
+    status, err = _exit_status(BASE + ["--out", str(tmp_path), flag, value], capsys)
+    assert status == 2 and name in err
+    assert not list(tmp_path.rglob("*.json"))
+
+
+def test_a_billion_seeds_is_refused_at_once_without_building_jobs(tmp_path):
+    # Under a 1 GiB address-space limit the old CLI, which built every job
+    # first, ran out of memory; now the bound is checked before any job exists.
+    code = ("import resource, sys; resource.setrlimit(resource.RLIMIT_AS, (2**30, 2**30)); "
+            "from fosp_utils.__main__ import main; sys.exit(main(sys.argv[1:]))")
+    proc = subprocess.run([sys.executable, "-c", code, *BASE, "--seeds", "1000000000",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "--seeds must be in [1, 100000]" in proc.stderr
+    grid = experiment.job_grid(sweep.PAPER_CHIS, experiment.MAX_SEEDS)
+    assert len(grid) == 9 * experiment.MAX_SEEDS  # known without building a job
+    first = next(iter(grid))
+    assert (first.chi, first.seed_index) == (0.2, 0)
+
+
+def test_run_sweep_consumes_jobs_lazily(tmp_path):
+    jobs = toy_jobs(seeds=3)
+    seen = []
+
+    def gen():
+        for k, job in enumerate(jobs):
+            if k >= 2:  # in-process: the job before the previous one is written by now
+                assert jobs[k - 2].path(tmp_path).exists()
+            seen.append(job)
+            yield job
+
+    report = sweep.run_sweep(gen(), tmp_path, progress=False)
+    assert report.count("computed") == len(jobs) == len(seen)
+
+
+def test_default_cli_config_keeps_the_folder_hash_and_plant_options_change_it(tmp_path, capsys):
+    # The tag of the paper's sweep as computed by the code before the split
+    # (and so the name of the folder the stored results are in).
+    assert sweep.make_jobs([0.2])[0].tag == "gamultiobj-exact-evaluate-12f0a3635b"
+    explicit = experiment.Job(chi=0.2, objective="paper", plant=sweep.Job(chi=1).plant,
+                              model=sweep.Job(chi=1).plant)
+    assert explicit.tag == "gamultiobj-exact-evaluate-12f0a3635b"
+    args = BASE + ["--out", str(tmp_path)]
+    assert main(args) == 0
+    assert main(args + ["--plant", "1,20,4", "--t-r", "5", "--t-end", "1000"]) == 0
+    assert "1 cached" in capsys.readouterr().err
+    assert main(args + ["--plant", "2,10,3", "--model", "2,10,2.5", "--d", "2", "--t-end",
+                        "600"]) == 0
+    files = sorted(tmp_path.rglob("chi*.json"))
+    assert len(files) == 2
+    cfgs = [json.loads(p.read_text())["config"] for p in files]
+    other = next(c for c in cfgs if c["plant"]["K"] == 2.0)
+    assert other["plant"] == {"K": 2.0, "T": 10.0, "n": 3.0}
+    assert other["model"] == {"K": 2.0, "T": 10.0, "n": 2.5}
+    assert other["scenario"]["d"] == 2.0 and other["scenario"]["t_end"] == 600.0
+    assert "model" not in next(c for c in cfgs if c is not other)
+
+
+def test_help_lists_every_registered_objective(capsys):
+    with pytest.raises(SystemExit):
+        main(["sweep", "--help"])
+    out = capsys.readouterr().out
+    for entry in experiment.OBJECTIVES.values():
+        assert entry.name in out and entry.summary[:30] in out.replace("\n", " ")
+    assert "at most 100000" in out
+
+
+def test_an_objective_is_one_registry_entry(tmp_path):
+    entry = experiment.Objective("toy-copy", "fosp_utils.toy_problems:toy", "the toy again")
+    experiment.register_objective(entry)
+    try:
+        with pytest.raises(ValueError, match="already registered"):
+            experiment.register_objective(entry)
+        job = sweep.Job(chi=1.2, objective="toy-copy", settings=SMALL)
+        sweep.run_sweep([job], tmp_path, progress=False)
+        doc = sweep.read_result(job.path(tmp_path))
+        ref = sweep.compute_job(sweep.Job(chi=1.2, objective="toy", settings=SMALL)).document
+        assert doc["config"]["objective"] == "toy-copy"
+        assert doc["evaluations"]["itae"].tolist() == [
+            math.inf if v == "inf" else v for v in ref["evaluations"]["itae"]]
+    finally:
+        del experiment.OBJECTIVES["toy-copy"]
+    assert sweep.Job(chi=1.0, objective="paper").objective == "evaluate"
