@@ -69,7 +69,6 @@ from fosp_utils.store import (
     package_versions,
     read_result,
     result_document,
-    result_paths,
     set_aside,
     write_result,
 )
@@ -102,23 +101,7 @@ __all__ = [
     "result_document",
     "write_result",
     "read_result",
-    "load_results",
 ]
-
-
-def load_results(directory: str | os.PathLike[str]) -> list[dict[str, object]]:
-    """Read every result file of one sweep directory (``<out>/<tag>``), sorted by (chi, seed).
-
-    Only names a sweep writes are read (see :func:`fosp_utils.store.result_paths`).
-
-    Raises
-    ------
-    ResultError
-        On the first bad file: statistics must never silently skip a run.
-    """
-    docs = [read_result(p) for p in result_paths(directory)]
-    docs.sort(key=lambda d: (d["config"]["chi"], d["config"]["seed_index"]))  # type: ignore[index]
-    return docs
 
 
 def run_job(job: Job, out: str | os.PathLike[str]) -> tuple[int, float]:

@@ -161,7 +161,6 @@ def test_stray_names_and_copies_are_ignored_by_every_loader(tmp_path):
     (folder / "notes.txt").write_text("hello")
     os.mkfifo(folder / "chi1.0_seed001 (2).json")
     assert len(results.load_sweep(folder).docs) == 2
-    assert len(sweep.load_results(folder)) == 2
     assert len(results.load(TOY, tmp_path).docs) == len(sw.docs) == 2
 
 

@@ -118,14 +118,16 @@ def test_corrupt_foreign_and_stale_files_are_reported_not_trusted(tmp_path):
         sweep.read_result(p[1].with_name(p[1].name + ".rejected"))
 
 
-def test_load_results_refuses_a_bad_file(tmp_path):
+def test_load_sweep_refuses_a_bad_file(tmp_path):
+    from fosp_utils.results import load_sweep
+
     jobs = toy_jobs(chis=(0.4, 0.8), seeds=1)
     sweep.run_sweep(jobs, tmp_path, progress=False)
-    docs = sweep.load_results(jobs[0].path(tmp_path).parent)
+    docs = load_sweep(jobs[0].path(tmp_path).parent).docs
     assert [d["config"]["chi"] for d in docs] == [0.4, 0.8]
     jobs[1].path(tmp_path).write_text("[]")
     with pytest.raises(sweep.ResultError, match="not a fosp_utils.sweep/result"):
-        sweep.load_results(jobs[0].path(tmp_path).parent)
+        load_sweep(jobs[0].path(tmp_path).parent)
 
 
 def test_settings_select_the_directory(tmp_path):
