@@ -49,6 +49,7 @@ def _plant(text: str) -> dict[str, float]:
 
 def _add_sweep(p: argparse.ArgumentParser) -> None:
     from fosp_utils.experiment import METHODS, OBJECTIVES, PAPER_CHIS
+    from fosp_utils.models import Plant
     from fosp_utils.moga import ENGINES, MUTATIONS, PAPER_SETTINGS
     from fosp_utils.scenario import PAPER_SCENARIO as S
 
@@ -93,19 +94,20 @@ def _add_sweep(p: argparse.ArgumentParser) -> None:
     p.add_argument("--objective", choices=names, default="evaluate",
                    help="what the GA minimises (default evaluate, the paper's problem; "
                         "see the list below)")
+    g = Plant()
     p.add_argument("--plant", type=_plant, default=None, metavar="K,T,N",
-                   help="plant K/(Ts+1)^N (default the paper's 1,20,4)")
+                   help=f"plant K/(Ts+1)^N (default the paper's {g.K:g},{g.T:g},{g.n:g})")
     p.add_argument("--model", type=_plant, default=None, metavar="K,T,N",
                    help="the predictor's model of the plant (default: the plant itself)")
-    for flag, field, unit in (("--t-r", "t_r", "s"), ("--r", "r", ""), ("--t-d", "t_d", "s"),
-                              ("--d", "d", ""), ("--t-end", "t_end", "s"),
-                              ("--dt", "dt", "s")):
+    for flag, field, unit in (("--t-r", "t_r", " s"), ("--r", "r", ""), ("--t-d", "t_d", " s"),
+                              ("--d", "d", ""), ("--t-end", "t_end", " s"),
+                              ("--dt", "dt", " s")):
         what = {"t_r": "set-point step time", "r": "set-point step size",
                 "t_d": "input-disturbance step time", "d": "input-disturbance step size",
                 "t_end": "horizon", "dt": "time step"}[field]
         p.add_argument(flag, type=float, default=getattr(S, field), dest=field,
                        metavar="X" if not unit else "SEC",
-                       help=f"scenario: {what} (default {getattr(S, field):g}{' ' + unit})")
+                       help=f"scenario: {what} (default {getattr(S, field):g}{unit})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

@@ -254,145 +254,164 @@ def run_sweep(
     if executor is not None and not isinstance(executor, JobExecutor):
         raise ValueError(f"executor must be a JobExecutor, got {type(executor).__name__}")
     out = Path(out)
-    t0 = time.perf_counter()
-    code, packages = code_version(), package_versions()
-    n_jobs = len(jobs) if hasattr(jobs, "__len__") else None  # type: ignore[arg-type]
-    order: list[Path] = []
-    seen: set[Path] = set()
-    outcomes: dict[Path, JobOutcome] = {}
-    held: dict[Path, tuple[Job, str, str]] = {}
-    deferred: list[Job] = []
-    stores: dict[Path, FolderStore] = {}
-    done_evals = 0
-    checked = False
-    bar = None
+    run = _Run(out, n_jobs=len(jobs) if hasattr(jobs, "__len__") else None)  # type: ignore[arg-type]
+    with ExitStack() as stack:
+        # Registered first, so closed last: the locks outlive the executor.
+        stack.callback(run.close_stores)
+        if progress:
+            from tqdm import tqdm
 
-    def store_for(directory: Path) -> FolderStore:
-        if directory not in stores:
+            # disable=None: no bar when stderr is not a terminal (CI logs, make -s).
+            run.bar = tqdm(total=run.n_jobs, unit="job", file=sys.stderr, desc="sweep",
+                           dynamic_ncols=True, disable=None)
+            stack.callback(run.bar.close)
+        if executor is None:
+            if in_process is None:
+                in_process = workers == 1
+            executor = stack.enter_context(
+                InProcessExecutor() if in_process else ProcessPoolJobExecutor(workers, context))
+        run.executor = executor
+        try:
+            for r in executor.map_unordered(run.candidates(jobs, first=True), retries=retries):
+                run.finish(r)
+            while run.deferred:
+                # Jobs another sweep held: wait for each, then reuse or compute it.
+                again, run.deferred = run.deferred, []
+                for r in executor.map_unordered(run.candidates(again, first=False),
+                                                retries=retries):
+                    run.finish(r)
+        except KeyboardInterrupt as e:
+            signum = getattr(e, "signum", signal.SIGINT)
+            rep = run.report()
+            written = sum(o.status in ("computed", "stale", "rejected") for o in rep.outcomes)
+            _log(out, f"sweep interrupted by {signal.Signals(signum).name}: {written} jobs "
+                      f"written, {len(run.held)} running jobs dropped")
+            raise SweepInterrupted(signum, rep) from None
+    rep = run.report()
+    _log(out, f"sweep: {len(rep.outcomes)} jobs ({rep.count('cached')} cached, "
+              f"{rep.count('failed')} failed), {rep.n_evaluations} evaluations, "
+              f"{rep.seconds:.2f} s wall, executor: {executor.name}")
+    return rep
+
+
+class _Run:
+    """The state of one :func:`run_sweep` call: claims held, outcomes so far."""
+
+    def __init__(self, out: Path, n_jobs: int | None) -> None:
+        self.out, self.n_jobs = out, n_jobs
+        self.t0 = time.perf_counter()
+        self.code, self.packages = code_version(), package_versions()
+        self.order: list[Path] = []
+        self.seen: set[Path] = set()
+        self.outcomes: dict[Path, JobOutcome] = {}
+        self.held: dict[Path, tuple[Job, str, str]] = {}
+        self.deferred: list[Job] = []
+        self.stores: dict[Path, FolderStore] = {}
+        self.done_evals = 0
+        self.checked = False
+        self.bar: object | None = None
+        self.executor: JobExecutor | None = None
+
+    def close_stores(self) -> None:
+        for st in self.stores.values():
+            st.close()
+
+    def store_for(self, directory: Path) -> FolderStore:
+        if directory not in self.stores:
             st = FolderStore(directory)
             for old, moved in st.set_aside:
                 why = f"{old} was not a folder of results; moved to {moved.name}"
-                warnings.warn(f"recomputing: {why}", RuntimeWarning, stacklevel=4)
-                _log(out, f"rejected {old.name}: {why}")
-            stores[directory] = st
-        return stores[directory]
+                warnings.warn(f"recomputing: {why}", RuntimeWarning, stacklevel=5)
+                _log(self.out, f"rejected {old.name}: {why}")
+            self.stores[directory] = st
+        return self.stores[directory]
 
-    def settle(path: Path, outcome: JobOutcome) -> None:
-        outcomes[path] = outcome
-        if bar is not None:
-            bar.update(1)
+    def settle(self, path: Path, outcome: JobOutcome) -> None:
+        self.outcomes[path] = outcome
+        if self.bar is not None:
+            self.bar.update(1)  # type: ignore[attr-defined]
 
-    def candidates(source: Iterable[Job], first: bool) -> Iterator[Job]:
-        nonlocal checked
+    def report(self) -> SweepReport:
+        return SweepReport(tuple(self.outcomes[k] for k in self.order if k in self.outcomes),
+                           time.perf_counter() - self.t0)
+
+    def candidates(self, source: Iterable[Job], *, first: bool) -> Iterator[Job]:
+        """The jobs to compute, each claimed; reused ones settled, claimed-elsewhere deferred.
+
+        On the first pass a claim held by another sweep defers the job; on
+        later passes (``first=False``) the claim is waited for.
+        """
         for job in source:
-            path = job.path(out)
+            path = job.path(self.out)
             if first:
-                if path in seen:
+                if path in self.seen:
                     raise ValueError("jobs: two jobs write the same file "
                                      f"(repeated chi and seed index: {path.name})")
-                seen.add(path)
-                order.append(path)
-            st = store_for(path.parent)
+                self.seen.add(path)
+                self.order.append(path)
+            st = self.store_for(path.parent)
             if not st.claim(job.filename, block=not first):
-                deferred.append(job)  # another live sweep is on it; come back later
+                self.deferred.append(job)  # another live sweep is on it; come back later
                 continue
-            verdict = inspect(job, path, code, packages)
+            verdict = inspect(job, path, self.code, self.packages)
             if verdict.status == "cached":
                 st.release(job.filename)
-                settle(path, JobOutcome(job, path, "cached", message="" if first else
-                                        "computed by another sweep"))
+                self.settle(path, JobOutcome(job, path, "cached", message="" if first else
+                                             "computed by another sweep"))
                 continue
             status, why = ("computed", "") if verdict.status == "missing" else (
                 verdict.status, verdict.reason)
             if verdict.status in ("stale", "rejected"):
                 moved = set_aside(path, verdict.status)
                 why = f"{why}; moved to {moved.name}"
-                warnings.warn(f"recomputing: {why}", RuntimeWarning, stacklevel=4)
-                _log(out, f"{status} {job.tag}/{job.filename}: {why}")
-            held[path] = (job, status, why)
-            if not checked:
-                executor_.check(code, packages)
-                checked = True
+                warnings.warn(f"recomputing: {why}", RuntimeWarning, stacklevel=5)
+                _log(self.out, f"{status} {job.tag}/{job.filename}: {why}")
+            self.held[path] = (job, status, why)
+            if not self.checked:
+                self.executor.check(self.code, self.packages)  # type: ignore[union-attr]
+                self.checked = True
             yield job
 
-    def finish(r: JobRun) -> None:
-        nonlocal done_evals, code
-        path = r.job.path(out)
-        job, status, why = held[path]
-        name = f"{job.tag}/{job.filename}"
+    def finish(self, r: JobRun) -> None:
+        """Write (or record the failure of) a job that came back; release its claim."""
+        path = r.job.path(self.out)
+        job, status, why = self.held[path]
         try:
-            for k, err in enumerate(r.errors, 1):
-                _log(out, f"attempt {k} of {name} failed:\n{err}")
-            result = r.result
-            if result is not None and result.document.get("code") != code:
-                # The source files may have been edited since the sweep started:
-                # the document then carries the current hash, which the next
-                # resume will compare against.
-                code = code_version()
-            if result is not None and (result.document.get("code") != code
-                                       or result.document.get("packages") != packages):
-                # Written, the file would be "stale" at the next resume: refuse it now.
-                doc = result.document
-                msg = (f"the worker ran other code or packages (code {doc.get('code')}, "
-                       f"packages {doc.get('packages')}; here: code {code}, packages {packages})")
-                settle(path, JobOutcome(job, path, "failed", message=msg, attempts=r.attempts))
-                _log(out, f"failed {name}: {msg}")
-            elif result is None:
-                msg = _last_line(r.errors[-1])
-                settle(path, JobOutcome(job, path, "failed", message=msg, attempts=r.attempts))
-                _log(out, f"failed {name} after {r.attempts} attempt(s): {msg}")
-            else:
-                write_result(path, result.document)
-                n, sec = result.n_evaluations, result.seconds
-                done_evals += n
-                settle(path, JobOutcome(job, path, status, n, sec, why, r.attempts))
-                _log(out, f"{status} {name}: {n} evaluations in {sec:.2f} s "
-                          f"({n / sec if sec > 0 else math.inf:.1f}/s)"
-                          + (f" at attempt {r.attempts}" if r.attempts > 1 else ""))
+            self._settle_run(r, path, job, status, why)
         finally:
-            del held[path]
-            stores[path.parent].release(job.filename)
-        if bar is not None:
-            bar.set_postfix_str(f"evals {done_evals}")
+            del self.held[path]
+            self.stores[path.parent].release(job.filename)
+        if self.bar is not None:
+            self.bar.set_postfix_str(f"evals {self.done_evals}")  # type: ignore[attr-defined]
 
-    def report() -> SweepReport:
-        return SweepReport(tuple(outcomes[k] for k in order if k in outcomes),
-                           time.perf_counter() - t0)
-
-    with ExitStack() as stack:
-        # Registered first, so closed last: the locks outlive the executor.
-        stack.callback(lambda: [s.close() for s in stores.values()])
-        if progress:
-            from tqdm import tqdm
-
-            # disable=None: no bar when stderr is not a terminal (CI logs, make -s).
-            bar = tqdm(total=n_jobs, unit="job", file=sys.stderr, desc="sweep",
-                       dynamic_ncols=True, disable=None)
-            stack.callback(bar.close)
-        if executor is None:
-            if in_process is None:
-                in_process = workers == 1
-            executor_: JobExecutor = stack.enter_context(
-                InProcessExecutor() if in_process else ProcessPoolJobExecutor(workers, context))
+    def _settle_run(self, r: JobRun, path: Path, job: Job, status: str, why: str) -> None:
+        name = f"{job.tag}/{job.filename}"
+        for k, err in enumerate(r.errors, 1):
+            _log(self.out, f"attempt {k} of {name} failed:\n{err}")
+        result = r.result
+        if result is not None and result.document.get("code") != self.code:
+            # The source files may have been edited since the sweep started:
+            # the document then carries the current hash, which the next
+            # resume will compare against.
+            self.code = code_version()
+        if result is not None and (result.document.get("code") != self.code
+                                   or result.document.get("packages") != self.packages):
+            # Written, the file would be "stale" at the next resume: refuse it now.
+            doc = result.document
+            msg = (f"the worker ran other code or packages (code {doc.get('code')}, "
+                   f"packages {doc.get('packages')}; here: code {self.code}, "
+                   f"packages {self.packages})")
+            self.settle(path, JobOutcome(job, path, "failed", message=msg, attempts=r.attempts))
+            _log(self.out, f"failed {name}: {msg}")
+        elif result is None:
+            msg = _last_line(r.errors[-1])
+            self.settle(path, JobOutcome(job, path, "failed", message=msg, attempts=r.attempts))
+            _log(self.out, f"failed {name} after {r.attempts} attempt(s): {msg}")
         else:
-            executor_ = executor
-        try:
-            for r in executor_.map_unordered(candidates(jobs, True), retries=retries):
-                finish(r)
-            while deferred:
-                # Jobs another sweep held: wait for each, then reuse or compute it.
-                again, deferred[:] = list(deferred), []
-                for r in executor_.map_unordered(candidates(again, False), retries=retries):
-                    finish(r)
-        except KeyboardInterrupt as e:
-            signum = getattr(e, "signum", signal.SIGINT)
-            rep = report()
-            written = sum(o.status in ("computed", "stale", "rejected") for o in rep.outcomes)
-            _log(out, f"sweep interrupted by {signal.Signals(signum).name}: {written} jobs "
-                      f"written, {len(held)} running jobs dropped")
-            raise SweepInterrupted(signum, rep) from None
-    rep = report()
-    _log(out, f"sweep: {len(rep.outcomes)} jobs ({rep.count('cached')} cached, "
-              f"{rep.count('failed')} failed), {rep.n_evaluations} evaluations, "
-              f"{rep.seconds:.2f} s wall, executor: {executor_.name}")
-    return rep
+            write_result(path, result.document)
+            n, sec = result.n_evaluations, result.seconds
+            self.done_evals += n
+            self.settle(path, JobOutcome(job, path, status, n, sec, why, r.attempts))
+            _log(self.out, f"{status} {name}: {n} evaluations in {sec:.2f} s "
+                           f"({n / sec if sec > 0 else math.inf:.1f}/s)"
+                           + (f" at attempt {r.attempts}" if r.attempts > 1 else ""))
