@@ -334,3 +334,24 @@ def test_every_module_a_job_runs_is_in_the_result_hash():
     assert not set(store.RESULT_CODE) & NOT_RESULT_CODE
     assert {"experiment.py", "objectives.py", "moga.py", "simulate.py"} <= set(out)
     assert experiment.canonical({"b": 1, "a": [1.5]}) == '{"a":[1.5],"b":1}'
+
+
+# SHA-256 (first 16 hex digits) of the files the code before the split into
+# experiment/store/executors wrote for these jobs, with the two lines that
+# must differ (the code hash and the checksum over it) left out.
+BEFORE_SPLIT = {
+    ("toy", 0.4, 0): "d8a9ab8d6cb1a69e",
+    ("toy", 1.6, 1): "9fce97c658fa734c",
+    ("zdt1", 1.2, 0): "c54b9e0a8c0d6ff3",
+}
+
+
+@pytest.mark.parametrize(("objective", "chi", "seed"), sorted(BEFORE_SPLIT))
+def test_files_are_byte_identical_to_the_code_before_the_split(tmp_path, objective, chi, seed):
+    job = experiment.Job(chi=chi, seed_index=seed, objective=objective,
+                         settings=GASettings(pop_size=8, generations=3))
+    sweep.run_sweep([job], tmp_path, progress=False)
+    lines = [ln for ln in job.path(tmp_path).read_text().splitlines()
+             if "source_sha256" not in ln and "payload_sha256" not in ln]
+    digest = hashlib.sha256("\n".join(lines).encode()).hexdigest()[:16]
+    assert digest == BEFORE_SPLIT[(objective, chi, seed)]
