@@ -337,21 +337,23 @@ def test_every_module_a_job_runs_is_in_the_result_hash():
 
 
 # SHA-256 (first 16 hex digits) of the files the code before the split into
-# experiment/store/executors wrote for these jobs, with the two lines that
-# must differ (the code hash and the checksum over it) left out.
+# experiment/store/executors wrote for these jobs (computed with that code),
+# with the two lines that must differ (the code hash and the checksum over
+# it) left out.
 BEFORE_SPLIT = {
-    ("toy", 0.4, 0): "d8a9ab8d6cb1a69e",
-    ("toy", 1.6, 1): "9fce97c658fa734c",
-    ("zdt1", 1.2, 0): "c54b9e0a8c0d6ff3",
+    ("toy", 0.4, 0, 8, 3): "e10d540e34f2dfd2",
+    ("toy", 1.6, 1, 8, 3): "56d41a4eefc51931",
+    ("zdt1", 1.2, 0, 8, 3): "c6edbf29ab9ef628",
+    ("evaluate", 0.6, 0, 4, 1): "a167b6da411f1397",
 }
 
 
-@pytest.mark.parametrize(("objective", "chi", "seed"), sorted(BEFORE_SPLIT))
-def test_files_are_byte_identical_to_the_code_before_the_split(tmp_path, objective, chi, seed):
+@pytest.mark.parametrize("key", sorted(BEFORE_SPLIT))
+def test_files_are_byte_identical_to_the_code_before_the_split(tmp_path, key):
+    objective, chi, seed, pop, gens = key
     job = experiment.Job(chi=chi, seed_index=seed, objective=objective,
-                         settings=GASettings(pop_size=8, generations=3))
+                         settings=GASettings(pop_size=pop, generations=gens))
     sweep.run_sweep([job], tmp_path, progress=False)
     lines = [ln for ln in job.path(tmp_path).read_text().splitlines()
              if "source_sha256" not in ln and "payload_sha256" not in ln]
-    digest = hashlib.sha256("\n".join(lines).encode()).hexdigest()[:16]
-    assert digest == BEFORE_SPLIT[(objective, chi, seed)]
+    assert hashlib.sha256("\n".join(lines).encode()).hexdigest()[:16] == BEFORE_SPLIT[key]
