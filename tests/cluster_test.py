@@ -12,17 +12,15 @@ import os
 import signal
 import subprocess
 import sys
-import time
 from concurrent.futures import Future
 
+import distributed
 import pytest
 
+from fosp_utils import cluster as cluster_mod
 from fosp_utils import sweep
 from fosp_utils.__main__ import main
 from fosp_utils.moga import GASettings
-
-distributed = pytest.importorskip("distributed")
-cluster_mod = pytest.importorskip("fosp_utils.cluster")
 
 SHORT = GASettings(pop_size=8, generations=2)
 TIMEOUT = 120  # seconds; generous, only to turn a hang into a failure
@@ -212,20 +210,34 @@ def test_documents_from_other_code_are_refused_not_written(tmp_path):
     assert not tree(tmp_path)
 
 
+def _spawned_children():
+    """Pids of this process's multiprocessing-spawned children, from /proc."""
+    me, kids = os.getpid(), set()
+    for d in filter(str.isdigit, os.listdir("/proc")):
+        try:
+            stat = open(f"/proc/{d}/stat").read().rsplit(")", 1)[1].split()
+            cmd = open(f"/proc/{d}/cmdline", "rb").read()
+        except OSError:
+            continue
+        if int(stat[1]) == me and stat[0] != "Z" and b"spawn_main" in cmd:
+            kids.add(int(d))
+    return kids
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc")
 def test_pool_restarts_after_a_worker_dies(tmp_path):
     job = toy_jobs()[0]
     expected = sweep.compute_job(job).document
+    before = _spawned_children()
     with sweep.ProcessPoolJobExecutor(1) as ex:
         first = next(ex.map_unordered([job]))
         assert first.result.document == expected
-        old = ex._pool
-        for p in list(old._processes.values()):
-            os.kill(p.pid, signal.SIGKILL)
-        deadline = time.monotonic() + TIMEOUT
-        while not old._broken and time.monotonic() < deadline:  # let the pool notice
-            time.sleep(0.05)
-        runs = list(ex.map_unordered([job], retries=1))
-        assert ex._pool is not old
+        workers = _spawned_children() - before
+        assert len(workers) == 1
+        for pid in workers:
+            os.kill(pid, signal.SIGKILL)
+        runs = list(ex.map_unordered([job], retries=2))
+        assert _spawned_children() - before - workers  # a fresh worker did the job
     assert len(runs) == 1 and runs[0].result.document == expected
 
 
