@@ -25,7 +25,7 @@ import importlib
 import json
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -370,7 +370,3 @@ def make_jobs(
 ) -> list[Job]:
     """The jobs of :func:`job_grid` as a list (for small sweeps)."""
     return list(job_grid(chis, seeds, first_seed=first_seed, **common))
-
-
-#: Signature of an objective factory.
-ObjectiveFactory = Callable[..., ObjectiveFn]
