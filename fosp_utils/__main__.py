@@ -25,6 +25,8 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
+from fosp_utils import cli_export, cli_identify
+
 __all__ = ["main", "build_parser", "COMMANDS", "LIMITS"]
 
 #: Upper bounds of the sweep's counts (documented in ``sweep --help``).
@@ -245,6 +247,8 @@ def _on_cluster(args: argparse.Namespace, jobs: object, out: Path, workers: int)
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None],
                           Callable[[argparse.Namespace], int]]] = {
     "sweep": (_add_sweep, _run_sweep),
+    "identify": (cli_identify.add_arguments, cli_identify.run),
+    "export": (cli_export.add_arguments, cli_export.run),
 }
 
 
@@ -258,7 +262,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)"}
+COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)",
+                "identify": cli_identify.HELP, "export": cli_export.HELP}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
