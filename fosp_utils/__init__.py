@@ -7,6 +7,8 @@ The public contract is small::
     ev.itae, ev.energy, ev.stable
 """
 
+from fosp_utils.batch import evaluate_batch
+from fosp_utils.exact import ACCURACY_THRESHOLD, AccuracyWarning
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
@@ -21,6 +23,9 @@ __all__ = [
     "Response",
     "Evaluation",
     "evaluate",
+    "evaluate_batch",
+    "AccuracyWarning",
+    "ACCURACY_THRESHOLD",
     "simulate",
     "check_stability",
     "StabilityResult",

@@ -32,16 +32,21 @@ never simulated and score ``inf``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from functools import lru_cache
-from typing import NamedTuple
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
-from fosp_utils.invlap import FourierSeries, Talbot
-from fosp_utils.metrics import StepMetrics, step_metrics, trapezoid
-from fosp_utils.models import Design, Plant, loop_responses
+from fosp_utils.exact import (  # noqa: F401  (re-exported: the engine moved to exact.py)
+    _NO_ESTIMATE,
+    AccuracyWarning,
+    ErrorEstimate,
+    ExactSettings,
+    _exact,
+    warn_if_inaccurate,
+)
+from fosp_utils.metrics import StepMetrics, step_metrics
+from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.stability import StabilityResult, check_stability
 
@@ -59,72 +64,6 @@ __all__ = [
 METHODS = ("exact", "approx")
 
 
-@dataclass(frozen=True)
-class ExactSettings:
-    """Numerical settings of the exact simulator.
-
-    Parameters
-    ----------
-    t_short : float
-        Seconds after each step handled by the Talbot contour and the graded
-        quadrature; the Fourier series takes over beyond. Must be a multiple
-        of the scenario's ``dt``.
-    talbot_nodes : int
-        Nodes of the Talbot contour (even).
-    tail_terms : int
-        Summation-by-parts terms of the Fourier tail correction.
-    aliasing : float
-        Target aliasing error of the Fourier series, relative to the final
-        value of a step response.
-    check_points : int
-        Grid points above ``t_short`` at which both inversions are compared.
-    layer_decades : int
-        Logarithmic quadrature panels (one per decade) below
-        ``t_short / 20``.
-    gauss_nodes : int
-        Gauss-Legendre nodes per panel.
-    linear_panels : int
-        Linear panels on ``[t_short / 20, t_short]``.
-    """
-
-    t_short: float = 2.0
-    talbot_nodes: int = 32
-    tail_terms: int = 8
-    aliasing: float = 1e-12
-    check_points: int = 8
-    layer_decades: int = 16
-    gauss_nodes: int = 6
-    linear_panels: int = 6
-
-    def __post_init__(self) -> None:
-        if not (self.t_short > 0 and np.isfinite(self.t_short)):
-            raise ValueError(f"t_short must be finite and > 0, got {self.t_short!r}")
-        for name in ("check_points", "layer_decades", "gauss_nodes", "linear_panels"):
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
-        Talbot(self.talbot_nodes)  # validates
-
-
-class ErrorEstimate(NamedTuple):
-    """Self-check of the exact simulator.
-
-    ``y`` and ``u`` are the largest absolute disagreements between the Talbot
-    and Fourier inversions on their overlap (scaled by the step amplitudes);
-    ``itae`` and ``energy`` are relative error estimates of the Simpson part
-    of each integral. All are NaN for other methods.
-    """
-
-    y: float
-    u: float
-    itae: float
-    energy: float
-
-    def worst(self) -> float:
-        """Largest of the four estimates (NaN if any is NaN)."""
-        return max(self)
-
-
-_NO_ESTIMATE = ErrorEstimate(np.nan, np.nan, np.nan, np.nan)
 
 
 @dataclass(frozen=True)
@@ -149,6 +88,8 @@ class Response:
     stability : StabilityResult
         The exact loop's stability check (zero count, margins), computed once
         here so that callers needing margins need not repeat it.
+    itae, energy, deviation_energy : float
+        The objectives, as in :class:`Evaluation`.
     """
 
     t: NDArray[np.float64]
@@ -166,6 +107,7 @@ class Response:
     itae: float = field(default=np.nan, repr=False)
     energy: float = field(default=np.nan, repr=False)
     stability: StabilityResult | None = field(default=None, repr=False)
+    deviation_energy: float = field(default=np.nan, repr=False)
 
     def metrics(self, band: float = 0.02) -> StepMetrics:
         """Tracking and disturbance indices (:func:`fosp_utils.metrics.step_metrics`)."""
@@ -188,6 +130,11 @@ class Evaluation:
     error : ErrorEstimate
     stability : StabilityResult
         As in :class:`Response`.
+    deviation_energy : float
+        ``integral (u - u_ss)**2 dt`` over the horizon (s), with ``u_ss`` the
+        steady control of each phase (0, then ``r/K`` after the set-point
+        step, then ``r/K - d`` after the disturbance; ``K`` the real plant's
+        gain); ``inf`` if unstable, NaN for ``method="approx"``.
     """
 
     itae: float
@@ -196,6 +143,7 @@ class Evaluation:
     metrics: StepMetrics | None = None
     error: ErrorEstimate = _NO_ESTIMATE
     stability: StabilityResult | None = field(default=None, repr=False)
+    deviation_energy: float = np.nan
 
 
 def _check_inputs(
@@ -215,193 +163,6 @@ def _check_inputs(
 
 def _stability(design: Design, plant: Plant, model: Plant) -> StabilityResult:
     return check_stability(design.kp, design.ki, design.lam, design.chi, plant, model)
-
-
-# --------------------------------------------------------------------------- exact engine
-
-
-class _Event(NamedTuple):
-    time: float
-    index: int
-    amplitude: float
-    y_map: str
-    u_map: str
-
-
-@lru_cache(maxsize=16)
-def _window_rule(t_short: float, settings: ExactSettings) -> tuple[NDArray, NDArray]:
-    """Nodes and weights on ``(0, t_short]``: log panels, then linear panels."""
-    x, w = np.polynomial.legendre.leggauss(settings.gauss_nodes)
-    tau_c = t_short / 20.0
-    nodes, weights = [], []
-    edges = np.log(tau_c) + np.log(10.0) * np.arange(-settings.layer_decades, 1)
-    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
-        xm = 0.5 * (hi + lo) + 0.5 * (hi - lo) * x
-        tau = np.exp(xm)
-        nodes.append(tau)
-        weights.append(0.5 * (hi - lo) * w * tau)  # d tau = tau d(log tau)
-    lin = np.linspace(tau_c, t_short, settings.linear_panels + 1)
-    for lo, hi in zip(lin[:-1], lin[1:], strict=True):
-        nodes.append(0.5 * (hi + lo) + 0.5 * (hi - lo) * x)
-        weights.append(0.5 * (hi - lo) * w)
-    return np.concatenate(nodes), np.concatenate(weights)
-
-
-def _events(scenario: Scenario) -> list[_Event]:
-    dt = scenario.dt
-    ev = []
-    if scenario.r != 0.0:
-        ev.append(_Event(scenario.t_r, round(scenario.t_r / dt), scenario.r, "yr", "ur"))
-    if scenario.d != 0.0:
-        ev.append(_Event(scenario.t_d, round(scenario.t_d / dt), scenario.d, "yd", "ud"))
-    return ev
-
-
-def _lagrange4(f: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cubic Lagrange interpolation of grid samples ``f[k]`` at fractional indices ``x``."""
-    i = np.clip(np.floor(x).astype(int) - 1, 0, f.size - 4)
-    p = x - i
-    f0, f1, f2, f3 = f[i], f[i + 1], f[i + 2], f[i + 3]
-    return (
-        -f0 * (p - 1) * (p - 2) * (p - 3) / 6
-        + f1 * p * (p - 2) * (p - 3) / 2
-        - f2 * p * (p - 1) * (p - 3) / 2
-        + f3 * p * (p - 1) * (p - 2) / 6
-    )
-
-
-def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
-    """Composite Simpson integral of samples ``f`` and an estimate of its error.
-
-    Simpson is the Richardson extrapolation of the trapezoid from ``2 dt`` to
-    ``dt``; the estimate compares it with the same rule at ``2 dt``
-    (``|S_dt - S_2dt| / 15``). An odd last interval is added by the trapezoid.
-    """
-    m = f.size - 1
-    if m < 2:
-        return trapezoid(f, dt), 0.0
-    me = m - (m % 2)
-    s_h = dt / 3.0 * (f[0] + f[me] + 4.0 * f[1:me:2].sum() + 2.0 * f[2:me - 1:2].sum())
-    tail = trapezoid(f[me:], dt)
-    if me < 4:
-        return float(s_h + tail), 0.0
-    m4 = me - (me % 4)
-    g = f[: m4 + 1]
-    s_a = dt / 3.0 * (g[0] + g[-1] + 4.0 * g[1:-1:2].sum() + 2.0 * g[2:-1:2].sum())
-    g2 = g[::2]
-    s_b = 2 * dt / 3.0 * (g2[0] + g2[-1] + 4.0 * g2[1:-1:2].sum() + 2.0 * g2[2:-1:2].sum())
-    return float(s_h + tail), float(abs(s_a - s_b) / 15.0)
-
-
-def _exact(
-    design: Design, plant: Plant, model: Plant, scenario: Scenario, settings: ExactSettings
-) -> tuple[NDArray, NDArray, float, float, ErrorEstimate]:
-    dt = scenario.dt
-    js = settings.t_short / dt
-    if abs(js - round(js)) > 1e-9 * max(js, 1.0):
-        raise ValueError(
-            f"t_short = {settings.t_short} must be an integer multiple of dt = {dt}"
-        )
-    js = round(js)
-    events = _events(scenario)
-    n_grid = scenario.n_steps + 1
-    times = [e.time for e in events] + [scenario.t_end]
-    for a, b in zip(times[:-1], times[1:], strict=True):
-        if b - a < settings.t_short:
-            raise ValueError(
-                f"events at {a} s and {b} s are closer than t_short = {settings.t_short} s; "
-                "the exact method needs them at least t_short apart"
-            )
-
-    n_tau = n_grid - min((e.index for e in events), default=0)
-    L = 1 << int(np.ceil(np.log2(2 * max(n_tau, js + settings.check_points + 4))))
-    fourier = FourierSeries(dt, L, aliasing=settings.aliasing, tail_terms=settings.tail_terms)
-    talbot = Talbot(settings.talbot_nodes)
-    tau_grid = dt * np.arange(1, js + settings.check_points)
-    tau_q, w_q = _window_rule(settings.t_short, settings)
-    tau_t = np.concatenate([tau_grid, tau_q])
-
-    s_f = fourier.nodes()
-    s_t = talbot.nodes(tau_t)
-    s_all = np.concatenate([s_f, s_t.ravel()])
-    lr = loop_responses(s_all, design.kp, design.ki, design.lam, design.chi, plant, model)
-    inv_s = 1.0 / s_all
-    maps = sorted({m for e in events for m in (e.y_map, e.u_map)})
-    F = np.stack([getattr(lr, m) * inv_s for m in maps])
-    nf = s_f.size
-    # H(inf) of each map: u jumps by kp^lam at the set-point step. The tail
-    # correction's error scales with |F| at the band edge, so invert H - H(inf)
-    # (and add the step back exactly) when that is smaller there: when the
-    # collapse of u is resolved by the grid, not when it is far thinner.
-    jump = {"ur": design.kp**design.lam}
-    J = np.array([jump.get(m, 0.0) for m in maps])[:, None]
-    n_edge = fourier.L // 2
-    edge = np.abs(F[:, n_edge])
-    J[np.abs(F[:, n_edge] - J[:, 0] * inv_s[n_edge]) >= edge] = 0.0
-    f_fourier = fourier.combine(F[:, :nf] - J * inv_s[:nf], n_tau) + J
-    f_talbot = talbot.combine(tau_t, F[:, nf:].reshape(len(maps), *s_t.shape))
-    n_tg = tau_grid.size
-    f_tgrid, f_q = f_talbot[:, :n_tg], f_talbot[:, n_tg:]
-
-    # Step responses on the grid: value at 0+, Talbot below t_short, Fourier above.
-    steps = {}
-    disagreement = {}
-    for i, m in enumerate(maps):
-        f = f_fourier[i].copy()
-        f[0] = jump.get(m, 0.0)
-        f[1:js] = f_tgrid[i, : js - 1]
-        overlap = slice(js, js + settings.check_points)
-        disagreement[m] = float(np.max(np.abs(f_tgrid[i, js - 1 :] - f_fourier[i, overlap])))
-        steps[m] = f
-
-    y = np.zeros(n_grid)
-    u = np.zeros(n_grid)
-    for e in events:
-        k = n_grid - e.index
-        y[e.index :] += e.amplitude * steps[e.y_map][:k]
-        u[e.index :] += e.amplitude * steps[e.u_map][:k]
-
-    # Objectives: graded rule on each window [t_e, t_e + t_short], trapezoid elsewhere.
-    def window_values(e: _Event) -> tuple[NDArray, NDArray, NDArray]:
-        t = e.time + tau_q
-        yw, uw = np.zeros_like(t), np.zeros_like(t)
-        for other in events:
-            if other is e:
-                yw += other.amplitude * f_q[maps.index(other.y_map)]
-                uw += other.amplitude * f_q[maps.index(other.u_map)]
-            elif other.time < e.time:
-                x = (t - other.time) / dt
-                yw += other.amplitude * _lagrange4(steps[other.y_map], x)
-                uw += other.amplitude * _lagrange4(steps[other.u_map], x)
-        return t, yw, uw
-
-    itae_val = energy_val = 0.0
-    for e in events:
-        t, yw, uw = window_values(e)
-        itae_val += float(np.dot(w_q, np.abs(scenario.reference(t) - yw) * t))
-        energy_val += float(np.dot(w_q, uw * uw))
-    t_grid = scenario.time()
-    itae_integrand = np.abs(scenario.reference(t_grid) - y) * t_grid
-    energy_integrand = u * u
-    itae_err = energy_err = 0.0
-    bounds = [e.index + js for e in events]
-    ends = [e.index for e in events[1:]] + [n_grid - 1]
-    for lo, hi in zip(bounds, ends, strict=True):
-        v, err = _simpson(itae_integrand[lo : hi + 1], dt)
-        itae_val += v
-        itae_err += err
-        v, err = _simpson(energy_integrand[lo : hi + 1], dt)
-        energy_val += v
-        energy_err += err
-
-    amp = {m: abs(e.amplitude) for e in events for m in (e.y_map, e.u_map)}
-    est = ErrorEstimate(
-        y=max((amp[m] * disagreement[m] for m in maps if m[0] == "y"), default=0.0),
-        u=max((amp[m] * disagreement[m] for m in maps if m[0] == "u"), default=0.0),
-        itae=itae_err / itae_val if itae_val else 0.0,
-        energy=energy_err / energy_val if energy_val else 0.0,
-    )
-    return y, u, itae_val, energy_val, est
 
 
 # --------------------------------------------------------------------------- public API
@@ -468,14 +229,17 @@ def simulate(
 
     def unbounded():
         nan = np.full_like(t, np.nan)
-        return response(nan, nan.copy(), False, _NO_ESTIMATE, np.inf, np.inf)
+        return replace(response(nan, nan.copy(), False, _NO_ESTIMATE, np.inf, np.inf),
+                       deviation_energy=np.inf)
 
     if not stab.stable:
         return unbounded()
     if method == "exact":
         settings = ExactSettings() if settings is None else settings
-        y, u, j1, j2, est = _exact(design, plant, model, scenario, settings)
-        return response(y, u, True, est, j1, j2)
+        res = _exact(design, plant, model, scenario, settings)
+        warn_if_inaccurate(res.error)
+        return replace(response(res.y, res.u, True, res.error, res.itae, res.energy),
+                       deviation_energy=res.deviation_energy)
     from fosp_utils.approx_sim import UnstableApproximationError, simulate_approx
 
     try:
@@ -515,5 +279,6 @@ def evaluate(
     """
     resp = simulate(kp, ki, lam, chi, plant, model, method, scenario, settings, approx_settings)
     if not resp.stable:
-        return Evaluation(np.inf, np.inf, False, None, resp.error, resp.stability)
-    return Evaluation(resp.itae, resp.energy, True, resp.metrics(), resp.error, resp.stability)
+        return Evaluation(np.inf, np.inf, False, None, resp.error, resp.stability, np.inf)
+    return Evaluation(resp.itae, resp.energy, True, resp.metrics(), resp.error, resp.stability,
+                      resp.deviation_energy)

@@ -1,0 +1,585 @@
+"""The exact simulator: step responses of the irrational loop by two inversions.
+
+The loop is linear, so the output and control signal of a scenario are sums of
+shifted step responses of the closed-loop maps ``Y/R``, ``U/R``, ``Y/D`` and
+``U/D`` (:mod:`fosp_utils.models`), and each step response is the inverse
+Laplace transform of ``H(s)/s``:
+
+* for ``t >= t_short`` (2 s by default) by the tail-corrected damped Fourier
+  series on the output grid (:class:`fosp_utils.invlap.FourierSeries`);
+* for ``t < t_short`` by the fixed Talbot contour
+  (:class:`fosp_utils.invlap.Talbot`), which also resolves the layer in which
+  ``u`` collapses from ``kp**lam`` after the set-point step, however thin.
+
+ITAE, energy and deviation energy are integrated by Simpson's rule on the
+grid, except on the first ``t_short`` seconds after each step, where a graded
+Gauss-Legendre rule (logarithmic panels down to ``1e-16 t_short``, then linear
+panels) is evaluated with Talbot values.
+
+The engine works on a batch of designs at once. Everything that does not
+depend on the design is computed once and cached: per scenario and settings
+the grid, the abscissae of both inversions and the quadrature rule
+(:func:`_grid`); per plant, model and chi the plant and predictor blocks on
+those abscissae (:func:`_blocks`). A GA job keeps chi, plant and model fixed,
+so what remains per design is one complex logarithm and one exponential per
+abscissa (the controller), the loop algebra, one inverse real FFT per map and
+the short-time Talbot sums.
+
+Self-check
+----------
+The two inversions are compared on a few grid points just above ``t_short``.
+Their largest disagreement ``e_y`` (``e_u``), scaled by the step amplitudes,
+bounds the inversion error of ``y`` (``u``): the Fourier series is least
+accurate there (its tail correction improves with ``t``) and so is the Talbot
+contour (it degrades with ``t``). That bound is folded into the error estimates
+of the integrals: ``e_y (t_end**2 - t_r**2) / 2`` for ITAE and
+``e_u (2 integral |u| dt + e_u (t_end - t_r))`` for energy, added to the
+Simpson step-halving estimate, each relative to its integral. When the worst
+estimate exceeds :data:`ACCURACY_THRESHOLD`, :func:`warn_if_inaccurate` issues
+an :class:`AccuracyWarning`.
+
+The Fourier tail correction needs ``t_short`` to span at least
+:data:`MIN_SHORT_STEPS` grid intervals. On a coarser output grid the engine
+computes on a grid refined by an integer factor and returns every ``k``-th
+sample; it refuses (``ValueError``) when the refined horizon would need an FFT
+longer than :data:`MAX_FFT`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fosp_utils.invlap import FourierSeries, Talbot
+from fosp_utils.metrics import trapezoid
+from fosp_utils.models import Design, Plant
+from fosp_utils.scenario import Scenario
+
+__all__ = [
+    "ExactSettings",
+    "ErrorEstimate",
+    "ExactResult",
+    "AccuracyWarning",
+    "ACCURACY_THRESHOLD",
+    "MIN_SHORT_STEPS",
+    "MAX_FFT",
+    "exact_batch",
+    "warn_if_inaccurate",
+]
+
+#: ``ErrorEstimate.worst()`` above this warns (:class:`AccuracyWarning`). The
+#: GA box of the paper stays below 1e-5 at the default settings.
+ACCURACY_THRESHOLD: float = 1e-4
+#: Grid intervals that ``t_short`` must span for the Fourier tail correction.
+MIN_SHORT_STEPS: int = 16
+#: Longest FFT (points) the engine uses; longer horizons are refused.
+MAX_FFT: int = 1 << 21
+
+
+class AccuracyWarning(RuntimeWarning):
+    """The exact simulator's self-check exceeds :data:`ACCURACY_THRESHOLD`."""
+
+
+@dataclass(frozen=True)
+class ExactSettings:
+    """Numerical settings of the exact simulator.
+
+    Parameters
+    ----------
+    t_short : float
+        Seconds after each step handled by the Talbot contour and the graded
+        quadrature; the Fourier series takes over beyond. Must be a multiple
+        of the scenario's ``dt``.
+    talbot_nodes : int
+        Nodes of the Talbot contour (even).
+    tail_terms : int
+        Summation-by-parts terms of the Fourier tail correction.
+    aliasing : float
+        Target aliasing error of the Fourier series, relative to the final
+        value of a step response.
+    check_points : int
+        Grid points above ``t_short`` at which both inversions are compared.
+    layer_decades : int
+        Logarithmic quadrature panels (one per decade) below
+        ``t_short / 20``.
+    gauss_nodes : int
+        Gauss-Legendre nodes per panel.
+    linear_panels : int
+        Linear panels on ``[t_short / 20, t_short]``.
+    """
+
+    t_short: float = 2.0
+    talbot_nodes: int = 32
+    tail_terms: int = 8
+    aliasing: float = 1e-12
+    check_points: int = 8
+    layer_decades: int = 16
+    gauss_nodes: int = 6
+    linear_panels: int = 6
+
+    def __post_init__(self) -> None:
+        if not (self.t_short > 0 and np.isfinite(self.t_short)):
+            raise ValueError(f"t_short must be finite and > 0, got {self.t_short!r}")
+        for name in ("check_points", "layer_decades", "gauss_nodes", "linear_panels"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {getattr(self, name)!r}")
+        Talbot(self.talbot_nodes)  # validates
+
+
+class ErrorEstimate(NamedTuple):
+    """Self-check of the exact simulator.
+
+    ``y`` and ``u`` are the largest absolute disagreements between the Talbot
+    and Fourier inversions on their overlap (scaled by the step amplitudes).
+    ``itae`` and ``energy`` are relative error estimates of each integral:
+    the Simpson step-halving estimate plus the inversion disagreement
+    integrated over the horizon (module docstring). All are NaN for other
+    methods.
+    """
+
+    y: float
+    u: float
+    itae: float
+    energy: float
+
+    def worst(self) -> float:
+        """Largest of the four estimates (NaN if any is NaN)."""
+        return max(self)
+
+
+_NO_ESTIMATE = ErrorEstimate(np.nan, np.nan, np.nan, np.nan)
+
+
+class ExactResult(NamedTuple):
+    """One design's exact responses on the output grid and its integrals."""
+
+    y: NDArray[np.float64]
+    u: NDArray[np.float64]
+    itae: float
+    energy: float
+    error: ErrorEstimate
+    deviation_energy: float
+
+
+def warn_if_inaccurate(error: ErrorEstimate, where: str = "") -> None:
+    """Warn (:class:`AccuracyWarning`) if ``error.worst()`` exceeds the threshold."""
+    worst = error.worst()
+    if worst > ACCURACY_THRESHOLD:
+        warnings.warn(
+            f"exact simulator self-check {worst:.2g} exceeds {ACCURACY_THRESHOLD:g}{where} "
+            f"(y {error.y:.2g}, u {error.u:.2g}, ITAE {error.itae:.2g}, "
+            f"energy {error.energy:.2g}); the objectives may be inaccurate: shorten the "
+            "horizon, refine dt or revise ExactSettings",
+            AccuracyWarning,
+            stacklevel=3,
+        )
+
+
+# --------------------------------------------------------------------------- grid
+
+
+class _Event(NamedTuple):
+    time: float
+    index: int
+    amplitude: float
+    y_map: str
+    u_map: str
+
+
+@lru_cache(maxsize=16)
+def _window_rule(t_short: float, settings: ExactSettings) -> tuple[NDArray, NDArray]:
+    """Nodes and weights on ``(0, t_short]``: log panels, then linear panels."""
+    x, w = np.polynomial.legendre.leggauss(settings.gauss_nodes)
+    tau_c = t_short / 20.0
+    nodes, weights = [], []
+    edges = np.log(tau_c) + np.log(10.0) * np.arange(-settings.layer_decades, 1)
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        xm = 0.5 * (hi + lo) + 0.5 * (hi - lo) * x
+        tau = np.exp(xm)
+        nodes.append(tau)
+        weights.append(0.5 * (hi - lo) * w * tau)  # d tau = tau d(log tau)
+    lin = np.linspace(tau_c, t_short, settings.linear_panels + 1)
+    for lo, hi in zip(lin[:-1], lin[1:], strict=True):
+        nodes.append(0.5 * (hi + lo) + 0.5 * (hi - lo) * x)
+        weights.append(0.5 * (hi - lo) * w)
+    return np.concatenate(nodes), np.concatenate(weights)
+
+
+def _events(scenario: Scenario, dt: float) -> list[_Event]:
+    ev = []
+    if scenario.r != 0.0:
+        ev.append(_Event(scenario.t_r, round(scenario.t_r / dt), scenario.r, "yr", "ur"))
+    if scenario.d != 0.0:
+        ev.append(_Event(scenario.t_d, round(scenario.t_d / dt), scenario.d, "yd", "ud"))
+    return ev
+
+
+def _refinement(scenario: Scenario, settings: ExactSettings) -> tuple[int, int]:
+    """Return ``(js, k)``: ``t_short`` in internal steps, and the grid refinement factor."""
+    dt = scenario.dt
+    js = settings.t_short / dt
+    if abs(js - round(js)) > 1e-9 * max(js, 1.0):
+        raise ValueError(
+            f"t_short = {settings.t_short} must be an integer multiple of dt = {dt}"
+        )
+    js = round(js)
+    k = max(1, math.ceil(MIN_SHORT_STEPS / js))
+    n_fine = scenario.n_steps * k
+    if 2 * n_fine > MAX_FFT:
+        raise ValueError(
+            f"t_end / dt = {scenario.n_steps} grid steps"
+            + (f", refined {k}x so that t_short spans {MIN_SHORT_STEPS} steps," if k > 1 else "")
+            + f" exceeds what the exact method can hold accurately (at most {MAX_FFT // 2} "
+            "internal steps); shorten t_end or coarsen dt"
+        )
+    return js * k, k
+
+
+def _check_spacing(events: list[_Event], t_end: float, t_short: float) -> None:
+    times = [e.time for e in events] + [t_end]
+    for a, b in zip(times[:-1], times[1:], strict=True):
+        if b - a < t_short:
+            raise ValueError(
+                f"events at {a} s and {b} s are closer than t_short = {t_short} s; "
+                "the exact method needs them at least t_short apart"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class _Grid:
+    """Everything of one scenario and settings that does not depend on the design."""
+
+    dt: float  # internal spacing
+    k: int  # output grid = internal grid [::k]
+    js: int
+    n_grid: int
+    n_tau: int
+    events: list
+    maps: list
+    fourier: FourierSeries
+    talbot: Talbot
+    s: NDArray  # all abscissae: Fourier, then Talbot (time-major)
+    inv_s: NDArray
+    nf: int
+    talbot_shape: tuple
+    n_tg: int  # Talbot times on the grid; the quadrature nodes follow
+    tau_q: NDArray
+    w_q: NDArray
+    tau_t: NDArray
+    t: NDArray  # internal time grid
+    ref: NDArray  # r(t) on it
+    window: list  # per event: (times, r(times), [(other, x) for earlier events])
+    segments: list  # Simpson segments (lo, hi) in internal indices
+    check_points: int
+
+
+@lru_cache(maxsize=8)
+def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
+    js, k = _refinement(scenario, settings)
+    dt = scenario.dt / k
+    events = _events(scenario, dt)
+    _check_spacing(events, scenario.t_end, settings.t_short)
+    n_grid = scenario.n_steps * k + 1
+    n_tau = n_grid - min((e.index for e in events), default=0)
+    L = 1 << int(np.ceil(np.log2(2 * max(n_tau, js + settings.check_points + 4))))
+    fourier = FourierSeries(dt, L, aliasing=settings.aliasing, tail_terms=settings.tail_terms)
+    talbot = Talbot(settings.talbot_nodes)
+    tau_grid = dt * np.arange(1, js + settings.check_points)
+    tau_q, w_q = _window_rule(settings.t_short, settings)
+    tau_t = np.concatenate([tau_grid, tau_q])
+    s_f = fourier.nodes()
+    s_t = talbot.nodes(tau_t)
+    s = np.concatenate([s_f, s_t.ravel()])
+    t = np.arange(n_grid) * dt
+    window = []
+    for e in events:
+        tw = e.time + tau_q
+        earlier = [(o, (tw - o.time) / dt) for o in events if o.time < e.time]
+        window.append((tw, scenario.reference(tw), earlier))
+    bounds = [e.index + js for e in events]
+    ends = [e.index for e in events[1:]] + [n_grid - 1]
+    for arr in (s, tau_q, w_q, t):
+        arr.setflags(write=False)
+    return _Grid(
+        dt=dt, k=k, js=js, n_grid=n_grid, n_tau=n_tau, events=events,
+        maps=sorted({m for e in events for m in (e.y_map, e.u_map)}),
+        fourier=fourier, talbot=talbot, s=s, inv_s=1.0 / s, nf=s_f.size,
+        talbot_shape=s_t.shape, n_tg=tau_grid.size, tau_q=tau_q, w_q=w_q, tau_t=tau_t,
+        t=t, ref=scenario.reference(t), window=window,
+        segments=list(zip(bounds, ends, strict=True)), check_points=settings.check_points,
+    )
+
+
+class _Blocks(NamedTuple):
+    """Plant and predictor on the grid's abscissae, for one ``(plant, model, chi)``."""
+
+    gp1: NDArray
+    g: NDArray
+    g3: NDArray
+    perfect: bool
+
+
+@lru_cache(maxsize=32)
+def _blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
+    # The same operations, in the same order, as models.loop_responses, so that
+    # the batched engine reproduces the one-design results bit for bit.
+    s = grid.s
+    lm = np.log1p(model.T * s)
+    gp1 = model.K * np.exp(-chi * lm)
+    x = -(model.n - chi) * lm
+    gp2 = np.exp(x)
+    one_minus_gp2 = 1.0 - gp2
+    small = np.abs(x) < 0.5
+    if np.any(small):
+        one_minus_gp2[small] = -np.expm1(x[small])
+    g3 = gp1 * one_minus_gp2
+    perfect = model == plant
+    g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
+    return _Blocks(gp1, g, g3, perfect)
+
+
+# --------------------------------------------------------------------------- steps
+
+
+def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray) -> NDArray:
+    """``H(s)/s`` of every needed map, shape ``(designs, maps, abscissae)``."""
+    s = grid.s
+    gc = np.exp(lam[:, None] * np.log(kp[:, None] + ki[:, None] / s))
+    delta = 1.0 + gc * b.gp1 if b.perfect else 1.0 + gc * (b.g + b.g3)
+    inv = 1.0 / delta
+    ur = gc * inv
+    out = {}
+    for m in grid.maps:
+        if m == "ur":
+            out[m] = ur
+        elif m == "yr":
+            out[m] = b.g * ur
+        elif m == "ud":
+            out[m] = -b.g * ur
+        else:
+            out[m] = b.g * (1.0 + gc * b.g3) * inv
+    return np.stack([out[m] * grid.inv_s for m in grid.maps], axis=1)
+
+
+def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Step responses on the internal grid, at the quadrature nodes, and the disagreement.
+
+    Returns ``(steps, f_q, disagreement)`` of shapes ``(m, maps, n_tau)``,
+    ``(m, maps, nodes)`` and ``(m, maps)``.
+    """
+    nf, js, cp = grid.nf, grid.js, grid.check_points
+    jump = np.zeros(F.shape[:2])
+    if "ur" in grid.maps:
+        jump[:, grid.maps.index("ur")] = jump_ur
+    J = jump[:, :, None]
+    # H(inf) of each map: u jumps by kp^lam at the set-point step. The tail
+    # correction's error scales with |F| at the band edge, so invert H - H(inf)
+    # (and add the step back exactly) when that is smaller there: when the
+    # collapse of u is resolved by the grid, not when it is far thinner.
+    n_edge = grid.fourier.L // 2
+    inv_s = grid.inv_s
+    edge = np.abs(F[:, :, n_edge])
+    J[np.abs(F[:, :, n_edge] - J[:, :, 0] * inv_s[n_edge]) >= edge] = 0.0
+    f_fourier = grid.fourier.combine(F[:, :, :nf] - J * inv_s[:nf], grid.n_tau) + J
+    f_talbot = grid.talbot.combine(
+        grid.tau_t, F[:, :, nf:].reshape(*F.shape[:2], *grid.talbot_shape)
+    )
+    f_tgrid, f_q = f_talbot[:, :, : grid.n_tg], f_talbot[:, :, grid.n_tg :]
+    # value at 0+, Talbot below t_short, Fourier above
+    steps = f_fourier
+    dis = np.max(np.abs(f_tgrid[:, :, js - 1 :] - f_fourier[:, :, js : js + cp]), axis=-1)
+    steps[:, :, 0] = jump
+    steps[:, :, 1:js] = f_tgrid[:, :, : js - 1]
+    return steps, f_q, dis
+
+
+def _signals(grid: _Grid, steps: NDArray) -> tuple[NDArray, NDArray]:
+    """``y`` and ``u`` on the internal grid, shape ``(m, n_grid)``."""
+    m = steps.shape[0]
+    y = np.zeros((m, grid.n_grid))
+    u = np.zeros((m, grid.n_grid))
+    for e in grid.events:
+        k = grid.n_grid - e.index
+        y[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.y_map), :k]
+        u[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.u_map), :k]
+    return y, u
+
+
+def _lagrange4(f: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Cubic Lagrange interpolation of grid samples ``f[..., k]`` at fractional indices ``x``."""
+    i = np.clip(np.floor(x).astype(int) - 1, 0, f.shape[-1] - 4)
+    p = x - i
+    f0, f1, f2, f3 = f[..., i], f[..., i + 1], f[..., i + 2], f[..., i + 3]
+    return (
+        -f0 * (p - 1) * (p - 2) * (p - 3) / 6
+        + f1 * p * (p - 2) * (p - 3) / 2
+        - f2 * p * (p - 1) * (p - 3) / 2
+        + f3 * p * (p - 1) * (p - 2) / 6
+    )
+
+
+def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
+    """Composite Simpson integral of samples ``f`` and an estimate of its error.
+
+    Simpson is the Richardson extrapolation of the trapezoid from ``2 dt`` to
+    ``dt``; the estimate compares it with the same rule at ``2 dt``
+    (``|S_dt - S_2dt| / 15``). An odd last interval is added by the trapezoid.
+    """
+    m = f.size - 1
+    if m < 2:
+        return trapezoid(f, dt), 0.0
+    me = m - (m % 2)
+    s_h = dt / 3.0 * (f[0] + f[me] + 4.0 * f[1:me:2].sum() + 2.0 * f[2:me - 1:2].sum())
+    tail = trapezoid(f[me:], dt)
+    if me < 4:
+        return float(s_h + tail), 0.0
+    m4 = me - (me % 4)
+    g = f[: m4 + 1]
+    s_a = dt / 3.0 * (g[0] + g[-1] + 4.0 * g[1:-1:2].sum() + 2.0 * g[2:-1:2].sum())
+    g2 = g[::2]
+    s_b = 2 * dt / 3.0 * (g2[0] + g2[-1] + 4.0 * g2[1:-1:2].sum() + 2.0 * g2[2:-1:2].sum())
+    return float(s_h + tail), float(abs(s_a - s_b) / 15.0)
+
+
+def _steady_control(grid: _Grid, K: float, times: NDArray) -> NDArray:
+    """Steady control of each phase: 0, ``r/K`` after ``t_r``, ``r/K - d`` after ``t_d``."""
+    uss = np.zeros_like(times)
+    for e in grid.events:
+        # plant input u + d settles where K (u + d) = r
+        uss = uss + np.where(times >= e.time, e.amplitude / K if e.y_map == "yr" else
+                             -e.amplitude, 0.0)
+    return uss
+
+
+def _window_integrals(grid: _Grid, steps: NDArray, f_q: NDArray, K: float) -> NDArray:
+    """Graded-rule integrals on ``[t_e, t_e + t_short]``: rows ITAE, energy, deviation."""
+    m = steps.shape[0]
+    out = np.zeros((3, m))
+    for e, (tw, rw, earlier) in zip(grid.events, grid.window, strict=True):
+        iy, iu = grid.maps.index(e.y_map), grid.maps.index(e.u_map)
+        yw = np.zeros((m, tw.size)) + e.amplitude * f_q[:, iy]
+        uw = np.zeros((m, tw.size)) + e.amplitude * f_q[:, iu]
+        for other, x in earlier:
+            yw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.y_map)], x)
+            uw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.u_map)], x)
+        du = uw - _steady_control(grid, K, tw)
+        for i in range(m):
+            out[0, i] += float(np.dot(grid.w_q, np.abs(rw - yw[i]) * tw))
+            out[1, i] += float(np.dot(grid.w_q, uw[i] * uw[i]))
+            out[2, i] += float(np.dot(grid.w_q, du[i] * du[i]))
+    return out
+
+
+def _grid_integrals(
+    grid: _Grid, y: NDArray, u: NDArray, K: float, window: NDArray
+) -> tuple[NDArray, NDArray]:
+    """Add the Simpson integrals beyond the windows to ``window``; their error estimates.
+
+    Returns rows ITAE, energy, deviation energy and ``integral |u| dt`` (the
+    last without window part), and the step-halving estimates of the first three.
+    """
+    m = y.shape[0]
+    uss = _steady_control(grid, K, grid.t)
+    val = np.concatenate([window, np.zeros((1, m))])
+    err = np.zeros((3, m))
+    for i in range(m):
+        du = u[i] - uss
+        integrands = (np.abs(grid.ref - y[i]) * grid.t, u[i] * u[i], du * du, np.abs(u[i]))
+        for lo, hi in grid.segments:
+            for j, f in enumerate(integrands):
+                v, e = _simpson(f[lo : hi + 1], grid.dt)
+                val[j, i] += v
+                if j < 3:
+                    err[j, i] += e
+    return val, err
+
+
+def _estimates(
+    grid: _Grid, dis: NDArray, values: NDArray, simpson_err: NDArray, abs_u: NDArray
+) -> list[ErrorEstimate]:
+    """Fold the inversion disagreement into the integrals' error estimates."""
+    ev = grid.events
+    iy = [grid.maps.index(e.y_map) for e in ev]
+    iu = [grid.maps.index(e.u_map) for e in ev]
+    t0, t1 = (ev[0].time if ev else 0.0), grid.t[-1]
+    out = []
+    for i in range(dis.shape[0]):
+        ey = [abs(e.amplitude) * dis[i, j] for e, j in zip(ev, iy, strict=True)]
+        eu = [abs(e.amplitude) * dis[i, j] for e, j in zip(ev, iu, strict=True)]
+        sy, su = sum(ey), sum(eu)
+        inv = (sy * (t1 * t1 - t0 * t0) / 2.0, su * (2.0 * abs_u[i] + su * (t1 - t0)))
+        rel = [(simpson_err[j, i] + inv[j]) / values[j, i] if values[j, i] else 0.0
+               for j in (0, 1)]
+        out.append(ErrorEstimate(max(ey, default=0.0), max(eu, default=0.0), *rel))
+    return out
+
+
+def _exact_chunk(
+    grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float
+) -> list[ExactResult]:
+    F = _transforms(grid, blocks, kp, ki, lam)
+    # Python's pow, not numpy's: numpy's vectorised power may differ by an ulp
+    jump = np.array([a**b for a, b in zip(kp.tolist(), lam.tolist(), strict=True)])
+    steps, f_q, dis = _invert(grid, F, jump)
+    del F
+    y, u = _signals(grid, steps)
+    win = _window_integrals(grid, steps, f_q, K)
+    totals, err = _grid_integrals(grid, y, u, K, win)
+    est = _estimates(grid, dis, totals, err, totals[3])
+    k = grid.k
+    return [
+        ExactResult(y[i, ::k].copy(), u[i, ::k].copy(), float(totals[0, i]),
+                    float(totals[1, i]), est[i], float(totals[2, i]))
+        for i in range(kp.size)
+    ]
+
+
+#: Designs per chunk: bounds the engine's working memory (about 1.3 MB per
+#: design at the paper's scenario, so about 40 MB per chunk).
+CHUNK = 32
+
+
+def exact_batch(
+    designs: Sequence[Design],
+    plant: Plant,
+    model: Plant,
+    scenario: Scenario,
+    settings: ExactSettings,
+    chunk: int = CHUNK,
+) -> list[ExactResult]:
+    """Exact responses and integrals of stable, validated designs, in order.
+
+    Designs are grouped by ``chi`` (each group shares the predictor blocks)
+    and processed ``chunk`` at a time. Every design's result depends only on
+    that design: the batched arithmetic is elementwise, and every reduction
+    runs over one design's samples.
+    """
+    grid = _grid(scenario, settings)
+    out: list[ExactResult | None] = [None] * len(designs)
+    by_chi: dict[float, list[int]] = {}
+    for i, d in enumerate(designs):
+        by_chi.setdefault(d.chi, []).append(i)
+    for chi, idx in by_chi.items():
+        blocks = _blocks(grid, plant, model, chi)
+        for c0 in range(0, len(idx), chunk):
+            sel = idx[c0 : c0 + chunk]
+            kp = np.array([designs[i].kp for i in sel])
+            ki = np.array([designs[i].ki for i in sel])
+            lam = np.array([designs[i].lam for i in sel])
+            for i, r in zip(sel, _exact_chunk(grid, blocks, kp, ki, lam, plant.K), strict=True):
+                out[i] = r
+    return out  # type: ignore[return-value]
+
+
+def _exact(
+    design: Design, plant: Plant, model: Plant, scenario: Scenario, settings: ExactSettings
+) -> ExactResult:
+    """One design: a batch of one."""
+    return exact_batch([design], plant, model, scenario, settings)[0]
