@@ -322,6 +322,7 @@ class _Blocks(NamedTuple):
 
     gp1: NDArray
     g: NDArray
+    neg_g: NDArray
     g3: NDArray
     perfect: bool
 
@@ -342,7 +343,7 @@ def _blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
     g3 = gp1 * one_minus_gp2
     perfect = model == plant
     g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
-    return _Blocks(gp1, g, g3, perfect)
+    return _Blocks(gp1, g, -g, g3, perfect)
 
 
 # --------------------------------------------------------------------------- steps
@@ -353,19 +354,24 @@ def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray)
     s = grid.s
     gc = np.exp(lam[:, None] * np.log(kp[:, None] + ki[:, None] / s))
     delta = 1.0 + gc * b.gp1 if b.perfect else 1.0 + gc * (b.g + b.g3)
-    inv = 1.0 / delta
-    ur = gc * inv
-    out = {}
-    for m in grid.maps:
+    inv = np.divide(1.0, delta, out=delta)
+    ur = np.multiply(gc, inv, out=gc) if "yd" not in grid.maps else gc * inv
+    F = np.empty((kp.size, len(grid.maps), s.size), dtype=np.complex128)
+    for i, m in enumerate(grid.maps):
+        out = F[:, i]
         if m == "ur":
-            out[m] = ur
+            np.multiply(ur, grid.inv_s, out=out)
         elif m == "yr":
-            out[m] = b.g * ur
+            np.multiply(np.multiply(b.g, ur, out=out), grid.inv_s, out=out)
         elif m == "ud":
-            out[m] = -b.g * ur
+            np.multiply(np.multiply(b.neg_g, ur, out=out), grid.inv_s, out=out)
         else:
-            out[m] = b.g * (1.0 + gc * b.g3) * inv
-    return np.stack([out[m] * grid.inv_s for m in grid.maps], axis=1)
+            yd = np.multiply(gc, b.g3, out=out)
+            yd += 1.0
+            np.multiply(b.g, yd, out=yd)
+            np.multiply(yd, inv, out=yd)
+            np.multiply(yd, grid.inv_s, out=yd)
+    return F
 
 
 def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -378,7 +384,7 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     jump = np.zeros(F.shape[:2])
     if "ur" in grid.maps:
         jump[:, grid.maps.index("ur")] = jump_ur
-    J = jump[:, :, None]
+    J = jump[:, :, None].copy()
     # H(inf) of each map: u jumps by kp^lam at the set-point step. The tail
     # correction's error scales with |F| at the band edge, so invert H - H(inf)
     # (and add the step back exactly) when that is smaller there: when the
@@ -387,7 +393,13 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     inv_s = grid.inv_s
     edge = np.abs(F[:, :, n_edge])
     J[np.abs(F[:, :, n_edge] - J[:, :, 0] * inv_s[n_edge]) >= edge] = 0.0
-    f_fourier = grid.fourier.combine(F[:, :, :nf] - J * inv_s[:nf], grid.n_tau) + J
+    Ff = F[:, :, :nf]
+    if J.any():  # x - 0 = x: subtract where a jump is taken out only
+        Ff = Ff.copy()
+        for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
+            Ff[i, c] -= J[i, c] * inv_s[:nf]
+    f_fourier = grid.fourier.combine(Ff, grid.n_tau)
+    f_fourier += J
     f_talbot = grid.talbot.combine(
         grid.tau_t, F[:, :, nf:].reshape(*F.shape[:2], *grid.talbot_shape)
     )

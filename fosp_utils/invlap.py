@@ -193,12 +193,17 @@ class FourierSeries:
             g = values[..., n:]
             W = _difference_map(self.tail_terms, self.tail_stride)
             diffs = np.einsum("...j,mj->...m", g, W)
-            # Explicit sum: a BLAS call here is slower than the work it does.
-            basis = _tail_basis(L, n_out, self.tail_terms)
-            tail = diffs[..., :1] * basis[0]
-            for m in range(1, self.tail_terms):
-                tail = tail + diffs[..., m : m + 1] * basis[m]
-            series = series + tail.real
+            # Only the real part is needed, Re(d b) = Re d Re b - Im d Im b: real
+            # vector-matrix products, about 8x faster than the explicit complex
+            # sum. One row at a time, so that a row's result (the BLAS kernel
+            # and its summation order) does not depend on the batch around it.
+            br, bi = _tail_basis_parts(L, n_out, self.tail_terms)
+            dr = np.ascontiguousarray(diffs.real).reshape(-1, self.tail_terms)
+            di = np.ascontiguousarray(diffs.imag).reshape(-1, self.tail_terms)
+            tail = np.empty((dr.shape[0], n_out))
+            for i in range(dr.shape[0]):
+                np.subtract(dr[i] @ br, di[i] @ bi, out=tail[i])
+            series = series + tail.reshape(series.shape)
         return series * _growth(self.abscissa, self.dt, self.half_period, n_out)
 
 
@@ -245,6 +250,16 @@ def _tail_basis(L: int, n_out: int, terms: int) -> NDArray[np.complex128]:
         rows[m] = rows[m - 1] * z * inv
     rows.setflags(write=False)
     return rows
+
+
+@lru_cache(maxsize=8)
+def _tail_basis_parts(L: int, n_out: int, terms: int) -> tuple[NDArray, NDArray]:
+    """Real and imaginary parts of :func:`_tail_basis`, contiguous."""
+    rows = _tail_basis(L, n_out, terms)
+    br, bi = np.ascontiguousarray(rows.real), np.ascontiguousarray(rows.imag)
+    br.setflags(write=False)
+    bi.setflags(write=False)
+    return br, bi
 
 
 @lru_cache(maxsize=8)
