@@ -460,28 +460,33 @@ def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
     return float(s_h + tail), float(abs(s_a - s_b) / 15.0)
 
 
-def _steady_control(grid: _Grid, K: float, times: NDArray) -> NDArray:
-    """Steady control of each phase: 0, ``r/K`` after ``t_r``, ``r/K - d`` after ``t_d``."""
-    uss = np.zeros_like(times)
+def _steady_controls(grid: _Grid, K: float) -> list[float]:
+    """Steady control after each event: ``r/K``, then ``r/K - d``.
+
+    The plant input ``u + d`` settles where ``K (u + d) = r``. Each window and
+    each Simpson segment lies within one phase, so one constant serves it
+    (a step of ``u_ss`` inside a Simpson panel would cost O(dt)).
+    """
+    out, uss = [], 0.0
     for e in grid.events:
-        # plant input u + d settles where K (u + d) = r
-        uss = uss + np.where(times >= e.time, e.amplitude / K if e.y_map == "yr" else
-                             -e.amplitude, 0.0)
-    return uss
+        uss += e.amplitude / K if e.y_map == "yr" else -e.amplitude
+        out.append(uss)
+    return out
 
 
 def _window_integrals(grid: _Grid, steps: NDArray, f_q: NDArray, K: float) -> NDArray:
     """Graded-rule integrals on ``[t_e, t_e + t_short]``: rows ITAE, energy, deviation."""
     m = steps.shape[0]
     out = np.zeros((3, m))
-    for e, (tw, rw, earlier) in zip(grid.events, grid.window, strict=True):
+    phases = _steady_controls(grid, K)
+    for e, (tw, rw, earlier), uss in zip(grid.events, grid.window, phases, strict=True):
         iy, iu = grid.maps.index(e.y_map), grid.maps.index(e.u_map)
         yw = np.zeros((m, tw.size)) + e.amplitude * f_q[:, iy]
         uw = np.zeros((m, tw.size)) + e.amplitude * f_q[:, iu]
         for other, x in earlier:
             yw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.y_map)], x)
             uw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.u_map)], x)
-        du = uw - _steady_control(grid, K, tw)
+        du = uw - uss
         for i in range(m):
             out[0, i] += float(np.dot(grid.w_q, np.abs(rw - yw[i]) * tw))
             out[1, i] += float(np.dot(grid.w_q, uw[i] * uw[i]))
@@ -498,15 +503,16 @@ def _grid_integrals(
     last without window part), and the step-halving estimates of the first three.
     """
     m = y.shape[0]
-    uss = _steady_control(grid, K, grid.t)
+    phases = _steady_controls(grid, K)
     val = np.concatenate([window, np.zeros((1, m))])
     err = np.zeros((3, m))
     for i in range(m):
-        du = u[i] - uss
-        integrands = (np.abs(grid.ref - y[i]) * grid.t, u[i] * u[i], du * du, np.abs(u[i]))
-        for lo, hi in grid.segments:
-            for j, f in enumerate(integrands):
-                v, e = _simpson(f[lo : hi + 1], grid.dt)
+        full = (np.abs(grid.ref - y[i]) * grid.t, u[i] * u[i], None, np.abs(u[i]))
+        for (lo, hi), uss in zip(grid.segments, phases, strict=True):
+            du = u[i, lo : hi + 1] - uss
+            for j, f in enumerate(full):
+                seg = du * du if f is None else f[lo : hi + 1]
+                v, e = _simpson(seg, grid.dt)
                 val[j, i] += v
                 if j < 3:
                     err[j, i] += e
