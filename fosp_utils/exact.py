@@ -38,7 +38,9 @@ Simpson step-halving estimate, each relative to its integral. When the worst
 estimate exceeds :data:`ACCURACY_THRESHOLD`, :func:`warn_if_inaccurate` issues
 an :class:`AccuracyWarning`.
 
-The Fourier tail correction needs ``t_short`` to span at least
+The Fourier tail correction takes its differences from samples spread over a
+fixed band above the Nyquist frequency, whatever the FFT length (long horizons
+would otherwise lose it to rounding), and it needs ``t_short`` to span at least
 :data:`MIN_SHORT_STEPS` grid intervals. On a coarser output grid the engine
 computes on a grid refined by an integer factor and returns every ``k``-th
 sample; it refuses (``ValueError``) when the refined horizon would need an FFT
@@ -205,7 +207,11 @@ def _window_rule(t_short: float, settings: ExactSettings) -> tuple[NDArray, NDAr
         tau = np.exp(xm)
         nodes.append(tau)
         weights.append(0.5 * (hi - lo) * w * tau)  # d tau = tau d(log tau)
-    lin = np.linspace(tau_c, t_short, settings.linear_panels + 1)
+    # Panels no wider than at the default t_short = 2 s: a long window holds
+    # the kink of |r - y| at the overshoot, which one wide Gauss panel misses
+    # (t_short = 495 s with 6 panels moved ITAE by 7e-5).
+    panels = max(settings.linear_panels, math.ceil(settings.linear_panels * t_short / 2.0))
+    lin = np.linspace(tau_c, t_short, panels + 1)
     for lo, hi in zip(lin[:-1], lin[1:], strict=True):
         nodes.append(0.5 * (hi + lo) + 0.5 * (hi - lo) * x)
         weights.append(0.5 * (hi - lo) * w)
@@ -289,7 +295,11 @@ def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
     n_grid = scenario.n_steps * k + 1
     n_tau = n_grid - min((e.index for e in events), default=0)
     L = 1 << int(np.ceil(np.log2(2 * max(n_tau, js + settings.check_points + 4))))
-    fourier = FourierSeries(dt, L, aliasing=settings.aliasing, tail_terms=settings.tail_terms)
+    # The tail's differences come from samples `stride` apart; at a fixed
+    # stride their span in omega shrinks like 1/L and rounding takes over
+    # (at L = 2**21 the series is wrong by O(10) at t = 2 s). Keep the span.
+    fourier = FourierSeries(dt, L, aliasing=settings.aliasing, tail_terms=settings.tail_terms,
+                            tail_stride=max(32, L // 512))
     talbot = Talbot(settings.talbot_nodes)
     tau_grid = dt * np.arange(1, js + settings.check_points)
     tau_q, w_q = _window_rule(settings.t_short, settings)

@@ -109,13 +109,32 @@ def test_horizon_beyond_reach_is_refused():
         evaluate(KP, KI, 1.0, 1.0, scenario=Scenario(t_end=1e6, dt=1.0))
 
 
-def test_talbot_beyond_its_range_warns():
-    # t_short = 495 s asks the Talbot contour for times it cannot resolve; the
-    # self-check used to report 5e-12 while ITAE moved by 7e-5.
-    with pytest.warns(AccuracyWarning, match="self-check"):
-        ev = evaluate(1.5, 0.08, 1.2, 0.8, settings=ExactSettings(t_short=495.0))
+def test_long_window_is_accurate():
+    # t_short = 495 s used to move ITAE by 7e-5 (one wide Gauss panel across
+    # the kink of |r - y|) while the self-check reported 5e-12.
+    ev = evaluate(1.5, 0.08, 1.2, 0.8, settings=ExactSettings(t_short=495.0))
     ref = evaluate(1.5, 0.08, 1.2, 0.8)
+    assert ev.itae == pytest.approx(ref.itae, rel=1e-6)
+    assert ev.energy == pytest.approx(ref.energy, rel=1e-6)
+
+
+def test_poor_inversion_warns_and_its_estimate_covers_the_error():
+    ref = evaluate(1.5, 0.08, 1.2, 0.8)
+    with pytest.warns(AccuracyWarning, match="self-check"):
+        ev = evaluate(1.5, 0.08, 1.2, 0.8, settings=ExactSettings(talbot_nodes=8))
+    assert ev.error.worst() > ACCURACY_THRESHOLD
     assert abs(ev.itae / ref.itae - 1) <= ev.error.itae
+    assert abs(ev.energy / ref.energy - 1) <= ev.error.energy
+    with pytest.warns(AccuracyWarning):
+        simulate(1.5, 0.08, 1.2, 0.8, settings=ExactSettings(talbot_nodes=8))
+
+
+def test_folded_estimate_covers_a_truncated_tail():
+    # one tail term: the Fourier side is off by ~1e-6 in u, and so is the energy
+    ref = evaluate(1.5, 0.08, 1.2, 0.8)
+    ev = evaluate(1.5, 0.08, 1.2, 0.8, settings=ExactSettings(tail_terms=1, check_points=1))
+    err = abs(ev.energy / ref.energy - 1)
+    assert 1e-8 < err <= ev.error.energy
 
 
 def test_ga_box_is_silent():
