@@ -154,6 +154,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils._validate import check_positive, check_real
 from fosp_utils.models import Design, Plant
 
 __all__ = ["StabilityResult", "check_stability", "lag_terms"]
@@ -414,14 +415,128 @@ def _refine_roots(fun, xa: NDArray, xb: NDArray, fa: NDArray, fb: NDArray, iters
     return xb - fb * (xb - xa) / (fb - fa)
 
 
+_Args = tuple  # positional arguments of check_stability
+
+
+def _parse_design(args: _Args, plant: Plant | None, model: Plant | None):
+    """``(design, plant, model)`` from either calling form of :func:`check_stability`."""
+    if args and isinstance(args[0], Design):
+        design, rest = args[0], list(args[1:])
+    else:
+        if len(args) < 4:
+            raise ValueError(
+                "check_stability takes a Design, or kp, ki, lam, chi, then plant and model"
+            )
+        design, rest = Design(*args[:4]), list(args[4:])
+    if len(rest) > 2:
+        raise ValueError(f"check_stability got {len(rest)} positional arguments after the "
+                         "design; expected at most plant and model")
+    if rest and plant is not None:
+        raise ValueError("plant given both by position and by keyword")
+    if len(rest) == 2 and model is not None:
+        raise ValueError("model given both by position and by keyword")
+    plant = rest[0] if rest else plant
+    model = rest[1] if len(rest) == 2 else model
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a fosp_utils.models.Plant, got {type(plant).__name__}")
+    if model is not None and not isinstance(model, Plant):
+        raise ValueError(f"model must be a Plant or None, got {type(model).__name__}")
+    model = plant if model is None else model
+    design.check_chi(model)
+    return design, plant, model
+
+
+class _Options(NamedTuple):
+    marginal_tol: float
+    points_per_decade: float
+    max_step: float
+    agree_tol: float
+    max_refine: int
+    refine_margins: bool
+
+
+def _check_options(marginal_tol, points_per_decade, max_step, agree_tol, max_refine,
+                   refine_margins) -> _Options:
+    tol = check_real("marginal_tol", marginal_tol)
+    if tol < 0.0:
+        raise ValueError(f"marginal_tol must be >= 0 (allowed range [0, inf)), got {tol!r}")
+    if isinstance(max_refine, bool) or not isinstance(max_refine, int | np.integer) \
+            or max_refine < 1:
+        raise ValueError(f"max_refine must be an integer >= 1, got {max_refine!r}")
+    if not isinstance(refine_margins, bool | np.bool_):
+        raise ValueError(f"refine_margins must be True or False, got {refine_margins!r}")
+    return _Options(tol, check_positive("points_per_decade", points_per_decade),
+                    check_positive("max_step", max_step), check_positive("agree_tol", agree_tol),
+                    int(max_refine), bool(refine_margins))
+
+
+def _sample_phase(loop: _Loop, x0: float, x1: float, opt: _Options) -> tuple:
+    """Log-spaced samples of ``Delta(i omega)`` on ``[x0, x1]``, bisected until the
+    phase is unambiguous (module docstring, "Phase unwrapping").
+
+    Returns ``(x, L, dlog, rate, n_eval, converged)``.
+    """
+    h0 = _LN10 / opt.points_per_decade
+    x = np.linspace(x0, x1, max(9, math.ceil((x1 - x0) / h0) + 1))
+    L, dlog = loop(x)
+    rate = dlog.imag
+    n_eval = x.size
+    converged = False
+    for _ in range(opt.max_refine):
+        D = 1.0 + L
+        obs = np.angle(D[1:] * np.conj(D[:-1]))
+        h = np.diff(x)
+        pred = 0.5 * h * (rate[1:] + rate[:-1])
+        bad = (np.maximum(np.abs(rate[1:]), np.abs(rate[:-1])) * h > opt.max_step) | (
+            np.abs(_wrap(obs - pred)) > opt.agree_tol
+        )
+        # intervals at the float resolution of ln(omega) cannot be bisected:
+        # they stay unresolved (an axis zero), and converged stays False
+        resolvable = h > 1e-13 * np.maximum(1.0, np.abs(x[:-1]))
+        if not (bad & resolvable).any():
+            converged = not bad.any()
+            break
+        bad &= resolvable
+        idx = np.nonzero(bad)[0]
+        xm = 0.5 * (x[idx] + x[idx + 1])
+        Lm, dm = loop(xm)
+        n_eval += xm.size
+        x = np.insert(x, idx + 1, xm)
+        L = np.insert(L, idx + 1, Lm)
+        rate = np.insert(rate, idx + 1, dm.imag)
+        dlog = np.insert(dlog, idx + 1, dm)
+    return x, L, dlog, rate, n_eval, converged
+
+
+def _winding(x: NDArray, L: NDArray, rate: NDArray, K: float, lam: float,
+             eps_mag: bool, omega_mag: bool) -> tuple[float, bool]:
+    """Zero count before rounding, and whether both end checks held."""
+    D = 1.0 + L
+    obs = np.angle(D[1:] * np.conj(D[:-1]))
+    pred = 0.5 * np.diff(x) * (rate[1:] + rate[:-1])
+    # branch of each step chosen by the rate; a no-op on intervals that passed
+    steps = obs + 2.0 * np.pi * np.round((pred - obs) / (2.0 * np.pi))
+    phi_plus = float(steps.sum())
+    arg_c = 0.0 if K > 0 else np.pi
+    arg_eps = float(np.angle(D[0]))
+    if eps_mag:
+        a_eps = (arg_c - lam * np.pi / 2) + float(_wrap(arg_eps - (arg_c - lam * np.pi / 2)))
+        # |eta| <= 1/4 bounds the phase offset by asin(1/4)
+        end_ok = abs(a_eps - (arg_c - lam * np.pi / 2)) <= math.asin(0.25) + 1e-9
+    else:
+        a_eps, end_ok = arg_eps, abs(float(np.angle(L[0]))) < np.pi
+    arg_omega = float(np.angle(D[-1]))
+    if omega_mag:
+        end_ok &= abs(D[-1] - 1.0) <= _ARC_MAGNITUDE * (1 + 1e-9)
+    else:
+        end_ok &= abs(float(np.angle(L[-1]))) < np.pi
+    return (arg_omega - (a_eps + phi_plus) + arg_c) / np.pi, bool(end_ok)
+
+
 def check_stability(
-    kp: float,
-    ki: float,
-    lam: float,
-    chi: float,
-    plant: Plant,
+    *args: Design | float | Plant | None,
+    plant: Plant | None = None,
     model: Plant | None = None,
-    *,
     marginal_tol: float = 1e-6,
     points_per_decade: float = 4.0,
     max_step: float = 0.5,
@@ -431,6 +546,9 @@ def check_stability(
 ) -> StabilityResult:
     """Decide closed-loop stability of the exact irrational loop of Fig. 1.
 
+    Called as ``check_stability(design, plant, model=None, ...)`` or, in the
+    older form, ``check_stability(kp, ki, lam, chi, plant, model=None, ...)``.
+
     The zeros of ``Delta = 1 + Gc (G + G3)`` in the closed right half plane
     are counted by the argument principle along the imaginary axis, indented
     at ``s = 0`` and closed by a large arc. The formula and the bounds that
@@ -438,14 +556,9 @@ def check_stability(
 
     Parameters
     ----------
-    kp : float
-        Proportional gain, > 0.
-    ki : float
-        Integral gain in 1/s, > 0.
-    lam : float
-        Controller order, in (0, 2).
-    chi : float
-        Order of ``Gp1``, in (0, model.n].
+    design : Design
+        ``(kp, ki, lam, chi)``; or the four numbers in its place: ``kp > 0``,
+        ``ki > 0`` in 1/s, ``lam`` in (0, 2), ``chi`` in (0, model.n].
     plant : Plant
         Real plant ``K / (T s + 1)**n``.
     model : Plant or None
@@ -475,101 +588,40 @@ def check_stability(
     Raises
     ------
     ValueError
-        If a design parameter is out of range or not finite, with a message
-        naming it. Raised by :class:`~fosp_utils.models.Design` and
-        :class:`~fosp_utils.models.Plant`.
-    TypeError
-        If ``plant`` or ``model`` is not a :class:`~fosp_utils.models.Plant`.
+        If a parameter is out of range, not finite or of the wrong type
+        (``plant`` not a :class:`~fosp_utils.models.Plant`, for example), with
+        a message naming it.
 
     Examples
     --------
-    >>> from fosp_utils.models import Plant
-    >>> r = check_stability(5.0, 0.5, 1.9, 1.9, Plant(1.0, 20.0, 4.0))
+    >>> from fosp_utils._validate import check_positive, check_real
+from fosp_utils.models import Design, Plant
+    >>> r = check_stability(Design(5.0, 0.5, 1.9, 1.9), Plant(1.0, 20.0, 4.0))
     >>> r.stable, r.rhp_zeros
     (False, 2)
     >>> check_stability(0.7, 0.7 / 54, 1.0, 1.0, Plant()).stable
     True
     """
-    if not isinstance(plant, Plant):
-        raise TypeError(f"plant must be a fosp_utils.models.Plant, got {type(plant).__name__}")
-    if model is not None and not isinstance(model, Plant):
-        raise TypeError(f"model must be a Plant or None, got {type(model).__name__}")
-    model = plant if model is None else model
-    d = Design(kp, ki, lam, chi)
-    d.check_chi(model)
+    d, plant, model = _parse_design(args, plant, model)
+    opt = _check_options(marginal_tol, points_per_decade, max_step, agree_tol, max_refine,
+                         refine_margins)
     kp, ki, lam, chi = d.kp, d.ki, d.lam, d.chi
-    if not marginal_tol >= 0.0:
-        raise ValueError(
-            f"marginal_tol must be >= 0 (allowed range [0, inf)), got {marginal_tol!r}"
-        )
-
     terms = lag_terms(plant, model, chi)
     K = plant.K
     omega, omega_mag, tail_hi = _choose_omega(kp, ki, lam, terms)
     eps, eps_mag, tail_lo = _choose_eps(kp, ki, lam, terms, K)
     eps = min(eps, omega / 10.0)  # any smaller eps is valid too
     loop = _Loop(kp, ki, lam, terms)
-
-    x0, x1 = math.log(eps), math.log(omega)
-    h0 = _LN10 / points_per_decade
-    x = np.linspace(x0, x1, max(9, math.ceil((x1 - x0) / h0) + 1))
-    L, dlog = loop(x)
-    rate = dlog.imag
-    n_eval = x.size
-    converged = False
-    for _ in range(max_refine):
-        D = 1.0 + L
-        obs = np.angle(D[1:] * np.conj(D[:-1]))
-        h = np.diff(x)
-        pred = 0.5 * h * (rate[1:] + rate[:-1])
-        bad = (np.maximum(np.abs(rate[1:]), np.abs(rate[:-1])) * h > max_step) | (
-            np.abs(_wrap(obs - pred)) > agree_tol
-        )
-        # intervals at the float resolution of ln(omega) cannot be bisected:
-        # they stay unresolved (an axis zero), and converged stays False
-        resolvable = h > 1e-13 * np.maximum(1.0, np.abs(x[:-1]))
-        if not (bad & resolvable).any():
-            converged = not bad.any()
-            break
-        bad &= resolvable
-        idx = np.nonzero(bad)[0]
-        xm = 0.5 * (x[idx] + x[idx + 1])
-        Lm, dm = loop(xm)
-        n_eval += xm.size
-        x = np.insert(x, idx + 1, xm)
-        L = np.insert(L, idx + 1, Lm)
-        rate = np.insert(rate, idx + 1, dm.imag)
-        dlog = np.insert(dlog, idx + 1, dm)
-    D = 1.0 + L
-    obs = np.angle(D[1:] * np.conj(D[:-1]))
-    pred = 0.5 * np.diff(x) * (rate[1:] + rate[:-1])
-    # branch of each step chosen by the rate; a no-op on intervals that passed
-    steps = obs + 2.0 * np.pi * np.round((pred - obs) / (2.0 * np.pi))
-    phi_plus = float(steps.sum())
-
-    arg_c = 0.0 if K > 0 else np.pi
-    arg_eps = float(np.angle(D[0]))
-    if eps_mag:
-        a_eps = (arg_c - lam * np.pi / 2) + float(_wrap(arg_eps - (arg_c - lam * np.pi / 2)))
-        # |eta| <= 1/4 bounds the phase offset by asin(1/4)
-        end_ok = abs(a_eps - (arg_c - lam * np.pi / 2)) <= math.asin(0.25) + 1e-9
-    else:
-        a_eps, end_ok = arg_eps, abs(float(np.angle(L[0]))) < np.pi
-    arg_omega = float(np.angle(D[-1]))
-    if omega_mag:
-        end_ok &= abs(D[-1] - 1.0) <= _ARC_MAGNITUDE * (1 + 1e-9)
-    else:
-        end_ok &= abs(float(np.angle(L[-1]))) < np.pi
-    winding = (arg_omega - (a_eps + phi_plus) + arg_c) / np.pi
+    x, L, dlog, rate, n_eval, converged = _sample_phase(loop, math.log(eps), math.log(omega), opt)
+    winding, end_ok = _winding(x, L, rate, K, lam, eps_mag, omega_mag)
     rhp = int(round(winding))
-    converged = converged and bool(end_ok) and abs(winding - rhp) < 1e-6
+    converged = converged and end_ok and abs(winding - rhp) < 1e-6
 
     pm, wgc, gm, wpc, d_min, w_min = _refine_features(
-        loop, x, L, dlog, iters=3 if refine_margins else 0
+        loop, x, L, dlog, iters=3 if opt.refine_margins else 0
     )
     min_abs = float(min(d_min, tail_lo, tail_hi))
-    marginal = min_abs <= marginal_tol
-
+    marginal = min_abs <= opt.marginal_tol
     return StabilityResult(
         stable=bool(rhp == 0 and not marginal and converged),
         rhp_zeros=rhp,

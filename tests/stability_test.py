@@ -366,10 +366,43 @@ def test_bad_input_names_the_parameter(kwargs, name):
 def test_bad_plant_and_options():
     with pytest.raises(ValueError, match="T"):
         check_stability(1.0, 0.1, 1.0, 1.0, Plant(1.0, -1.0, 4.0))
-    with pytest.raises(TypeError, match="plant"):
+    with pytest.raises(ValueError, match="^plant must"):
         check_stability(1.0, 0.1, 1.0, 1.0, (1.0, 20.0, 4.0))
     with pytest.raises(ValueError, match="marginal_tol"):
         check_stability(1.0, 0.1, 1.0, 1.0, PAPER, marginal_tol=-1.0)
     # chi is checked against the model's order, not the plant's
     with pytest.raises(ValueError, match="chi"):
         check_stability(1.0, 0.1, 1.0, 3.5, PAPER, Plant(1.0, 20.0, 3.0))
+
+
+def test_design_form_equals_the_positional_form():
+    from fosp_utils.models import Design
+
+    for design, model in [((5.0, 0.5, 1.9, 1.9), None), ((1.0, 0.05, 1.1, 0.8), PAPER)]:
+        plant = PAPER if model is None else Plant(1.2, 22.0, 4.4)
+        old = repr(check_stability(*design, plant, model))  # repr: NaN margins compare equal
+        assert repr(check_stability(Design(*design), plant, model)) == old
+        assert repr(check_stability(Design(*design), plant=plant, model=model)) == old
+
+
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [({"points_per_decade": 0.0}, "points_per_decade"), ({"max_step": "1"}, "max_step"),
+     ({"agree_tol": float("nan")}, "agree_tol"), ({"max_refine": 2.5}, "max_refine"),
+     ({"max_refine": True}, "max_refine"), ({"refine_margins": 1}, "refine_margins"),
+     ({"marginal_tol": None}, "marginal_tol")],
+)
+def test_bad_options_name_the_parameter(kwargs, name):
+    with pytest.raises(ValueError, match=rf"^{name} must"):
+        check_stability(1.0, 0.1, 1.0, 1.0, PAPER, **kwargs)
+
+
+def test_bad_call_forms_are_refused():
+    from fosp_utils.models import Design
+
+    with pytest.raises(ValueError, match="^plant must"):
+        check_stability(Design(1.0, 0.1, 1.0, 1.0))
+    with pytest.raises(ValueError, match="takes a Design"):
+        check_stability(1.0, 0.1, 1.0)
+    with pytest.raises(ValueError, match="^model must"):
+        check_stability(Design(1.0, 0.1, 1.0, 1.0), PAPER, "model")
