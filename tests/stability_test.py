@@ -387,7 +387,7 @@ def test_design_form_equals_the_positional_form():
 
 @pytest.mark.parametrize(
     "kwargs, name",
-    [({"points_per_decade": 0.0}, "points_per_decade"), ({"max_step": "1"}, "max_step"),
+    [({"points_per_decade": 0.0}, "points_per_decade"), ({"max_step": -1.0}, "max_step"),
      ({"agree_tol": float("nan")}, "agree_tol"), ({"max_refine": 2.5}, "max_refine"),
      ({"max_refine": True}, "max_refine"), ({"refine_margins": 1}, "refine_margins"),
      ({"marginal_tol": None}, "marginal_tol")],
