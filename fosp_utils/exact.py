@@ -569,9 +569,10 @@ def _exact_chunk(
     ]
 
 
-#: Designs per chunk: bounds the engine's working memory (about 1.3 MB per
-#: design at the paper's scenario, so about 40 MB per chunk).
-CHUNK = 32
+#: Designs per chunk: bounds the engine's working memory (about 2.4 MB per
+#: design at the paper's scenario, so about 20 MB per chunk). Larger chunks are
+#: no faster: the working set leaves the cache.
+CHUNK = 8
 
 
 def exact_batch(

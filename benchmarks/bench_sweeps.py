@@ -1,0 +1,56 @@
+"""Benchmark: wall time of the book's sweeps, run afresh into a temporary folder.
+
+Run on a quiet machine, e.g. ``.venv/bin/python benchmarks/bench_sweeps.py paper``:
+
+* ``paper``: the paper's experiment, as ``make sweep`` (9 chi, one seed);
+* ``seeds21``: the 21-seed study, as ``make sweep-seeds``;
+* ``book``: a fresh clone of this repository's HEAD built with ``make book``
+  (environment, sweeps and every notebook), in a temporary folder.
+
+The sweeps write into a temporary folder, never into ``results/``, so that
+nothing is resumed from stored files. Extra arguments after ``--`` go to the
+sweep CLI (``-- --workers 2``). Prints one line per run: what, seconds, load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+SWEEPS = {"paper": [], "seeds21": ["--seeds", "21"]}
+
+
+def run(cmd: list[str], cwd: Path) -> float:
+    t0 = time.perf_counter()
+    subprocess.run(cmd, cwd=cwd, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("what", choices=[*SWEEPS, "book"])
+    ap.add_argument("extra", nargs=argparse.REMAINDER)
+    args = ap.parse_args()
+    extra = [a for a in args.extra if a != "--"]
+    load = os.getloadavg()[0]
+    with tempfile.TemporaryDirectory(prefix="fosp-bench-") as tmp:
+        if args.what == "book":
+            clone = Path(tmp) / "clone"
+            subprocess.run(["git", "clone", "--quiet", str(ROOT), str(clone)], check=True)
+            seconds = run(["make", "book"], clone)
+        else:
+            cmd = [sys.executable, "-m", "fosp_utils", "sweep", "--out", str(Path(tmp) / "out"),
+                   "--no-progress", *SWEEPS[args.what], *extra]
+            seconds = run(cmd, ROOT)
+    print(f"{args.what}: {seconds:.1f} s (load average at start {load:.2f}, "
+          f"{os.cpu_count()} cores)")
+
+
+if __name__ == "__main__":
+    main()
