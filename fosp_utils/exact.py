@@ -404,10 +404,10 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     edge = np.abs(F[:, :, n_edge])
     J[np.abs(F[:, :, n_edge] - J[:, :, 0] * inv_s[n_edge]) >= edge] = 0.0
     Ff = F[:, :, :nf]
-    if J.any():  # x - 0 = x: subtract where a jump is taken out only
-        Ff = Ff.copy()
-        for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
-            Ff[i, c] -= J[i, c] * inv_s[:nf]
+    # In place (F is ours, and its Fourier part is not read again); x - 0 = x,
+    # so only the rows whose jump is taken out are touched.
+    for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
+        Ff[i, c] -= J[i, c] * inv_s[:nf]
     f_fourier = grid.fourier.combine(Ff, grid.n_tau)
     f_fourier += J
     f_talbot = grid.talbot.combine(
