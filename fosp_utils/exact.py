@@ -286,7 +286,7 @@ class _Grid:
     check_points: int
 
 
-@lru_cache(maxsize=8)
+@lru_cache(maxsize=4)
 def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
     js, k = _refinement(scenario, settings)
     dt = scenario.dt / k
@@ -337,8 +337,19 @@ class _Blocks(NamedTuple):
     perfect: bool
 
 
-@lru_cache(maxsize=32)
+#: Grids with more abscissae than this keep no blocks in the cache (a long
+#: horizon's blocks take tens of MB each).
+_CACHE_ABSCISSAE = 1 << 16
+
+
 def _blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
+    """The blocks of ``(plant, model, chi)`` on ``grid``, cached for small grids."""
+    if grid.s.size > _CACHE_ABSCISSAE:
+        return _compute_blocks(grid, plant, model, chi)
+    return _cached_blocks(grid, plant, model, chi)
+
+
+def _compute_blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
     # The same operations, in the same order, as models.loop_responses, so that
     # the batched engine reproduces the one-design results bit for bit.
     s = grid.s
@@ -354,6 +365,9 @@ def _blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
     perfect = model == plant
     g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
     return _Blocks(gp1, g, -g, g3, perfect)
+
+
+_cached_blocks = lru_cache(maxsize=32)(_compute_blocks)
 
 
 # --------------------------------------------------------------------------- steps
