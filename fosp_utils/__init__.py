@@ -14,6 +14,8 @@ result bit for bit.
 """
 
 from fosp_utils.approx import ApproxSettings
+from fosp_utils.batch import evaluate_batch
+from fosp_utils.exact import ACCURACY_THRESHOLD, AccuracyWarning
 from fosp_utils.export import export_design
 from fosp_utils.floor import FloorResult, itae_floor
 from fosp_utils.identify import Identification, identify
@@ -32,6 +34,9 @@ __all__ = [
     "Response",
     "Evaluation",
     "evaluate",
+    "evaluate_batch",
+    "AccuracyWarning",
+    "ACCURACY_THRESHOLD",
     "simulate",
     "check_stability",
     "StabilityResult",
