@@ -107,8 +107,8 @@ def evaluate_batch(
     model = plant if model is None else model
     ds = as_designs(designs, model)
     if method != "exact":
-        return [evaluate(d.kp, d.ki, d.lam, d.chi, plant, model, method, scenario, settings,
-                         approx_settings) for d in ds]
+        return [evaluate(d, plant=plant, model=model, method=method, scenario=scenario,
+                         settings=settings, approx_settings=approx_settings) for d in ds]
     settings = ExactSettings() if settings is None else settings
     stab = [check_stability(d.kp, d.ki, d.lam, d.chi, plant, model) for d in ds]
     stable = [i for i, st in enumerate(stab) if st.stable]

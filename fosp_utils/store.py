@@ -143,8 +143,8 @@ SCHEMA_VERSION = 1
 #: imports is classified).
 RESULT_CODE: tuple[str, ...] = (
     "_validate.py", "models.py", "scenario.py", "invlap.py", "metrics.py", "stability.py",
-    "simulate.py", "approx.py", "approx_sim.py", "moga.py", "experiment.py", "objectives.py",
-    "toy_problems.py",
+    "simulate.py", "exact.py", "batch.py", "approx.py", "approx_sim.py", "moga.py",
+    "experiment.py", "objectives.py", "toy_problems.py",
 )
 #: A stored file larger than this is rejected unread (the paper's files are
 #: about 0.1 MB; a 21-seed file the same).

@@ -309,7 +309,8 @@ def test_editing_executors_cli_or_store_leaves_results_current(tmp_path):
 NOT_RESULT_CODE = {"__init__.py", "__main__.py", "sweep.py", "store.py", "executors.py",
                    "cluster.py", "results.py", "plotting.py", "stats.py", "baselines.py",
                    "robustness.py", "export.py", "identify.py", "cli_export.py",
-                   "cli_identify.py", "indices.py", "selection.py", "tables.py"}
+                   "cli_identify.py", "indices.py", "selection.py", "tables.py", "lti.py",
+                   "floor.py", "pi_tuning.py", "smith.py", "explorer.py"}
 
 LOADED = textwrap.dedent("""
     import sys
