@@ -61,3 +61,10 @@ sweep-mutation: $(STAMP)
 	  --mutation-rate 0.05 --out results/mutation-uniform $(SWEEP_ARGS)
 
 results: sweep sweep-seeds sweep-mutation
+
+# The chapter "Your plant": identify data/step_test.csv, tune it (4 chi, 2 seeds,
+# population 30, 20 generations), choose the knee, report into results/your-plant.
+# Resumes like the sweeps.
+.PHONY: your-plant
+your-plant: $(STAMP)
+	$(PY) -m fosp_utils tune examples/your_plant.toml --out results/your-plant $(SWEEP_ARGS)

@@ -25,7 +25,7 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from fosp_utils import cli_export, cli_identify
+from fosp_utils import cli_export, cli_identify, cli_tune
 
 __all__ = ["main", "build_parser", "COMMANDS", "LIMITS"]
 
@@ -249,6 +249,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None],
     "sweep": (_add_sweep, _run_sweep),
     "identify": (cli_identify.add_arguments, cli_identify.run),
     "export": (cli_export.add_arguments, cli_export.run),
+    "tune": (cli_tune.add_arguments, cli_tune.run),
 }
 
 
@@ -263,7 +264,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)",
-                "identify": cli_identify.HELP, "export": cli_export.HELP}
+                "identify": cli_identify.HELP, "export": cli_export.HELP,
+                "tune": cli_tune.HELP}
 
 
 def main(argv: Sequence[str] | None = None) -> int:
