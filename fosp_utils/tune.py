@@ -37,6 +37,7 @@ Four tables; every key is optional except the plant::
     lam = [0.01, 1.99]  # inside (0, 2)
     [choose]
     rule = "knee"      # or: energy_budget = 6000.0
+    max_final_error = 0.05  # optional: only designs with |y(t_end) - r| <= this
 
 The loop has no dead time, so ``L`` other than 0 is refused: identify a step
 test with the delay-free model (``data`` does this: ``identify(...,
@@ -49,7 +50,12 @@ command exits with status 2.
 Choice rules
 ------------
 Both act on the pooled archive, the union of the archives (every
-non-dominated design met) of all runs, finite points only.
+non-dominated design met) of all runs, finite points only. With
+``max_final_error = e`` (output units), only the designs whose exact output
+ends within ``e`` of the set point, ``|y(t_end) - r| <= e``, are candidates:
+ITAE and energy alone reward designs whose fractional integral action
+(small ``lam``) leaves the load disturbance uncorrected for hundreds of
+seconds, and this filter removes them (about 5 ms of simulation per design).
 
 ``knee``
     Normalise each objective of the pooled non-dominated set to [0, 1] by
@@ -110,6 +116,11 @@ __all__ = [
     "knee_index",
     "best_under_budget",
     "choose",
+    "candidates",
+    "final_errors",
+    "per_chi",
+    "build_report",
+    "load_docs",
     "tune",
     "write_report",
     "REPORT_SCHEMA",
@@ -130,7 +141,7 @@ _PLANT_KEYS = ("K", "T", "n", "L", "data")
 _SCENARIO_KEYS = ("t_r", "r", "t_d", "d", "t_end", "dt")
 _SEARCH_KEYS = ("chi", "engine", "pop", "gens", "seeds", "objective", "method",
                 "kp", "ki", "lam")
-_CHOOSE_KEYS = ("rule", "energy_budget")
+_CHOOSE_KEYS = ("rule", "energy_budget", "max_final_error")
 RULES = ("knee", "energy_budget")
 
 
@@ -158,6 +169,9 @@ class TuneConfig:
     rule : {"knee", "energy_budget"}
     energy_budget : float or None
         Energy budget in s (``rule == "energy_budget"``).
+    max_final_error : float or None
+        Candidates must end with ``|y(t_end) - r|`` at most this (output
+        units); None: no filter.
     identification : dict or None
         ``Identification.as_dict()`` plus ``data`` (the path as written in
         the configuration) and ``delay`` (False), when the plant came from
@@ -176,6 +190,7 @@ class TuneConfig:
     space: DesignSpace = PAPER_SPACE
     rule: str = "knee"
     energy_budget: float | None = None
+    max_final_error: float | None = None
     identification: dict | None = None
     source: str = ""
 
@@ -358,10 +373,14 @@ def parse_config(doc: Mapping, base: str | os.PathLike[str] | None = None,
         budget = _number("[choose] energy_budget", c["energy_budget"], 0.0, lo_open=True)
     else:
         rule = _string("[choose] rule", c.get("rule", "knee"), ("knee",))
+    tol = None
+    if "max_final_error" in c:
+        tol = _number("[choose] max_final_error", c["max_final_error"], 0.0, lo_open=True)
     return TuneConfig(plant=plant, scenario=scenario, chis=chis,
                       settings=GASettings(engine=engine, pop_size=pop, generations=gens),
                       seeds=seeds, objective=objective, method=method, space=space, rule=rule,
-                      energy_budget=budget, identification=ident, source=source)
+                      energy_budget=budget, max_final_error=tol, identification=ident,
+                      source=source)
 
 
 def load_config(path: str | os.PathLike[str]) -> TuneConfig:
@@ -480,12 +499,14 @@ class Choice:
     stable: bool
     objectives: dict[str, float]
     rule: str
+    final_error: float
 
     def as_dict(self) -> dict:
         """The report's ``chosen`` object."""
         return {"kp": self.kp, "ki": self.ki, "lam": self.lam, "chi": self.chi,
                 "itae": self.itae, "energy": self.energy, "stable": self.stable,
-                "seed_index": self.seed_index, "objectives": self.objectives}
+                "final_error": self.final_error, "seed_index": self.seed_index,
+                "objectives": self.objectives}
 
 
 def _exact_measures(cfg: TuneConfig, table: Mapping[str, NDArray]) -> tuple[NDArray, NDArray]:
@@ -504,13 +525,47 @@ def _exact_measures(cfg: TuneConfig, table: Mapping[str, NDArray]) -> tuple[NDAr
     return out[:, 0], out[:, 1]
 
 
+def final_errors(cfg: TuneConfig, table: Mapping[str, NDArray]) -> NDArray:
+    """``|y(t_end) - r|`` of every row on the configuration's plant and scenario (exact)."""
+    from fosp_utils.simulate import simulate
+
+    out = np.empty(len(table["chi"]))
+    for i, (kp, ki, lam, chi) in enumerate(zip(table["kp"], table["ki"], table["lam"],
+                                               table["chi"], strict=True)):
+        r = simulate(float(kp), float(ki), float(lam), float(chi), plant=cfg.plant,
+                     scenario=cfg.scenario)
+        out[i] = abs(r.y[-1] - cfg.scenario.r) if r.stable else math.inf
+    return out
+
+
+def candidates(cfg: TuneConfig, table: Mapping[str, NDArray]) -> dict[str, NDArray]:
+    """The rows the rule may choose: all, or those within ``max_final_error``.
+
+    Adds a column ``final_error`` when the filter is on.
+
+    Raises
+    ------
+    ValueError
+        If no row is left.
+    """
+    if len(table["chi"]) == 0:
+        raise ValueError("no finite design in the archives: every design found was unstable")
+    if cfg.max_final_error is None:
+        return dict(table)
+    err = final_errors(cfg, table)
+    ok = err <= cfg.max_final_error
+    if not ok.any():
+        raise ValueError(f"[choose] max_final_error = {cfg.max_final_error:g}: no design ends "
+                         f"that close to the set point; the closest ends {err.min():.3g} away")
+    return {**{k: v[ok] for k, v in table.items()}, "final_error": err[ok]}
+
+
 def choose(cfg: TuneConfig, table: Mapping[str, NDArray]) -> Choice:
     """Apply the configuration's rule to a pooled archive (:func:`pooled_archive`)."""
     from fosp_utils.simulate import evaluate
 
     cols = list(objective_entry(cfg.objective).columns)
-    if len(table["chi"]) == 0:
-        raise ValueError("no finite design in the archives: every design found was unstable")
+    table = candidates(cfg, table)
     if cfg.rule == "knee":
         i = knee_index(table[cols[0]], table[cols[1]])
     else:
@@ -518,9 +573,11 @@ def choose(cfg: TuneConfig, table: Mapping[str, NDArray]) -> Choice:
         i = best_under_budget(itae, energy, float(cfg.energy_budget))  # type: ignore[arg-type]
     kp, ki, lam, chi = (float(table[k][i]) for k in ("kp", "ki", "lam", "chi"))
     ev = evaluate(kp, ki, lam, chi, plant=cfg.plant, scenario=cfg.scenario)
+    err = final_errors(cfg, {"kp": np.array([kp]), "ki": np.array([ki]),
+                             "lam": np.array([lam]), "chi": np.array([chi])})[0]
     return Choice(kp, ki, lam, chi, int(table["seed_index"][i]), float(ev.itae),
                   float(ev.energy), bool(ev.stable), {c: float(table[c][i]) for c in cols},
-                  cfg.rule)
+                  cfg.rule, float(err))
 
 
 # ---------------------------------------------------------------------------
@@ -594,6 +651,10 @@ def build_report(cfg: TuneConfig, choice: Choice, table: Mapping[str, NDArray],
         rule = {"rule": "energy_budget", "energy_budget": cfg.energy_budget,
                 "definition": "smallest exact ITAE among the pooled archive's designs with "
                               "exact energy <= energy_budget"}
+    if cfg.max_final_error is not None:
+        rule["max_final_error"] = cfg.max_final_error
+        rule["definition"] += (f", among the designs with |y(t_end) - r| <= "
+                               f"{cfg.max_final_error:g}")
     F = np.column_stack([table[cols[0]], table[cols[1]]])
     doc = {
         "schema": REPORT_SCHEMA,
@@ -702,7 +763,8 @@ def _markdown(report: dict) -> str:
     lines += ["", f"Rule: {report['choose']['rule']} ({report['choose']['definition']}).", "",
               f"**Chosen:** kp = {c['kp']:.6g}, ki = {c['ki']:.6g} 1/s, λ = {c['lam']:.6g}, "
               f"χ = {c['chi']:g} (seed {c['seed_index']}): exact ITAE {c['itae']:.6g} s², "
-              f"energy {c['energy']:.6g} s, {'stable' if c['stable'] else 'UNSTABLE'}.", "",
+              f"energy {c['energy']:.6g} s, {'stable' if c['stable'] else 'UNSTABLE'}; "
+              f"|y(t_end) − r| = {c['final_error']:.3g}.", "",
               "![fronts](fronts.png)", "", "![response](response.png)", "",
               "Export it: `python -m fosp_utils export --report report.json --dt DT "
               "--out controller.json`.", ""]

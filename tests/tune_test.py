@@ -164,6 +164,8 @@ BAD = [
      r"\[choose\] energy_budget must be in \(0, inf\]"),
     ('[plant]\nK = 1.0\nT = 1.0\nn = 4.0\n[choose]\nrule = "knee"\nenergy_budget = 5.0\n',
      "not both"),
+    ('[plant]\nK = 1.0\nT = 1.0\nn = 4.0\n[choose]\nmax_final_error = 0\n',
+     r"\[choose\] max_final_error must be in \(0, inf\]"),
     ('[search]\npop = 30\n', r"\[plant\] is required"),
     ('[plant\nK = 1\n', "not valid TOML"),
 ]
@@ -334,3 +336,24 @@ def test_api_raises_configerror_as_valueerror():
     with pytest.raises(ConfigError) as e:
         parse_config({"plant": {"K": 1, "T": 1, "n": 3, "L": 1}})
     assert isinstance(e.value, ValueError)
+
+
+def test_max_final_error_filters_by_the_exact_output(small, tmp_path):
+    from fosp_utils import simulate
+
+    cfg, res, shared = small
+    out = tmp_path / "copy"
+    shutil.copytree(shared, out)
+    sc = Scenario(5.0, 1.0, 300.0, 2.0, 600.0)
+    rows = [r for r in _archive_rows(out, res.report["results"]) if math.isfinite(r[4] + r[5])]
+    err = [abs(simulate(*r[1:4], r[0], plant=Plant(2.0, 10.0, 3.5), scenario=sc).y[-1] - 1.0)
+           for r in rows]
+    tol = float(sorted(err)[len(err) // 2])
+    res2 = tune(load_config(_write(tmp_path, SMALL + f"[choose]\nmax_final_error = {tol!r}\n")),
+                out, workers=1)
+    kept = [r for r, e in zip(rows, err, strict=True) if e <= tol]
+    k = _knee_brute([r[4] for r in kept], [r[5] for r in kept])
+    c = res2.report["chosen"]
+    assert (c["chi"], c["kp"], c["ki"], c["lam"]) == kept[k][:4]
+    assert c["final_error"] <= tol
+    assert res2.report["choose"]["max_final_error"] == tol
