@@ -20,6 +20,7 @@ parts:
       - file: notebooks/07-stability
       - file: notebooks/08-robustness
       - file: notebooks/09-baselines
+      - file: notebooks/10-your-plant
       - file: book/verdict
   - caption: Appendices
     chapters:
