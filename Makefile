@@ -60,7 +60,7 @@ sweep-mutation: $(STAMP)
 	$(PY) -m fosp_utils sweep --seeds 21 --chi 0.6 1.0 1.4 --mutation uniform \
 	  --mutation-rate 0.05 --out results/mutation-uniform $(SWEEP_ARGS)
 
-results: sweep sweep-seeds sweep-mutation
+results: sweep sweep-seeds sweep-mutation your-plant
 
 # The chapter "Your plant": identify data/step_test.csv, tune it (4 chi, 2 seeds,
 # population 30, 20 generations), choose the knee, report into results/your-plant.
