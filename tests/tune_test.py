@@ -357,3 +357,29 @@ def test_max_final_error_filters_by_the_exact_output(small, tmp_path):
     assert (c["chi"], c["kp"], c["ki"], c["lam"]) == kept[k][:4]
     assert c["final_error"] <= tol
     assert res2.report["choose"]["max_final_error"] == tol
+
+
+def test_other_objective_budget_uses_evaluate(tmp_path):
+    # The toy objective's columns are not ITAE and energy: the budget rule must
+    # re-evaluate every archived design with the exact simulator.
+    text = SMALL.replace('objective = "paper"', 'objective = "toy"')
+    res = tune(load_config(_write(tmp_path, text + "[choose]\nenergy_budget = 1e9\n")),
+               tmp_path / "out", workers=1)
+    tag = res.report["results"]
+    rows0 = []
+    for f in sorted((tmp_path / "out" / tag).glob("chi*_seed*.json")):
+        doc = json.loads(f.read_text())
+        a = doc["archive"]
+        rows0 += [(float(doc["config"]["chi"]), float(a["kp"][k]), float(a["ki"][k]),
+                   float(a["lam"][k])) for k in range(len(a["kp"]))]
+    sc = Scenario(5.0, 1.0, 300.0, 2.0, 600.0)
+    scored = []
+    for chi, kp, ki, lam in rows0:
+        ev = evaluate(kp, ki, lam, chi, plant=Plant(2.0, 10.0, 3.5), scenario=sc)
+        if ev.stable:
+            scored.append((ev.itae, ev.energy, chi, kp, ki, lam))
+    best = min(scored)
+    c = res.report["chosen"]
+    assert (c["chi"], c["kp"], c["ki"], c["lam"]) == best[2:]
+    assert (c["itae"], c["energy"]) == best[:2]
+    assert res.report["search"]["objective"] == "toy"
