@@ -63,7 +63,9 @@ seconds, and this filter removes them (about 5 ms of simulation per design).
     from the straight line through the two extremes (the smallest-ITAE and
     the smallest-energy design), on the inner side. It is the point where
     the trade-off turns: a little more energy buys little ITAE beyond it.
-    It acts on the two columns of the objective that was minimised.
+    It acts on the two columns of the objective that was minimised. When
+    no design lies inside the chord (a concave front), it returns the
+    smallest-ITAE extreme.
 ``energy_budget = X``
     The design with the smallest ITAE among those whose control energy
     ``∫u² dt`` (s) is at most ``X``, ITAE and energy being those of
@@ -437,7 +439,8 @@ def knee_index(f1: NDArray, f2: NDArray) -> int:
     Only the non-dominated points are candidates. Each objective is
     normalised to [0, 1] over them; the knee maximises the distance to the
     line through the two extremes, on the side of the origin. Ties (and a
-    set of one or two points) go to the smaller ``f1``.
+    set of one or two points, or a concave front, where only the extremes
+    reach distance 0) go to the smaller ``f1``.
 
     Parameters
     ----------

@@ -95,6 +95,13 @@ def test_knee_hand_example():
     assert knee_index(f1, f2) == 1
 
 
+def test_knee_of_a_concave_front_is_the_smallest_f1_extreme():
+    x = np.linspace(0, 1, 9)
+    f1, f2 = x, np.sqrt(1 - x**2)          # quarter circle bulging away from the origin
+    assert knee_index(f1[::-1], f2[::-1]) == 8
+    assert _knee_brute(list(f1), list(f2)) == 0
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_knee_matches_brute_force(seed):
     rng = np.random.default_rng(seed)
