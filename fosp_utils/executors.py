@@ -61,9 +61,10 @@ class ComputedJob:
     seconds: float
 
 
-# DEAP's operators draw from the process-wide `random` state. One job at a
-# time per process keeps each job's stream its own even when an executor
-# runs several threads in one process (a dask worker with --nthreads > 1).
+# The nsga2 engine binds DEAP's operator modules to the run's private Random
+# for the run's duration (fosp_utils.moga); that binding is per process, so
+# one job at a time per process, even when an executor runs several threads in
+# one process (a dask worker with --nthreads > 1).
 _RANDOM_LOCK = threading.Lock()
 
 

@@ -51,21 +51,28 @@ gene of a mutation child is redrawn uniformly in its bounds with probability
 are plain copies of their parent.
 
 Random numbers: the ``gamultiobj`` engine draws only from a
-:class:`numpy.random.Generator` seeded per run; the ``nsga2`` engine uses
-DEAP's operators, which draw from the global :mod:`random` module, seeded per
-run. Runs in one process must therefore not be interleaved (threads).
+:class:`numpy.random.Generator` seeded per run; the ``nsga2`` engine draws from a private :class:`random.Random` seeded
+per run, which DEAP's crossover and mutation operators are made to use for the
+run's duration (they call ``random.random()`` with no generator argument).
+The global :mod:`random` state is never read or seeded, so other threads that
+draw from it (a dask worker's event loop) cannot shift a run's stream. Runs in
+one process must still not be interleaved (threads), since the operators'
+``random`` name is rebound for one run at a time.
 """
 
 from __future__ import annotations
 
 import math
 import random
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 from deap import base, tools
+from deap.tools import crossover as deap_crossover
+from deap.tools import mutation as deap_mutation
 from numpy.typing import ArrayLike, NDArray
 
 from fosp_utils.models import LAMBDA_RANGE
@@ -704,8 +711,9 @@ def _gamultiobj_toolbox(
 
 
 def _run_gamultiobj(
-    objective: ObjectiveFn, space: DesignSpace, s: GASettings, rng: np.random.Generator
+    objective: ObjectiveFn, space: DesignSpace, s: GASettings, seed: int
 ) -> MOGAResult:
+    rng = np.random.default_rng(seed)
     tb = _gamultiobj_toolbox(space, s, rng)
     evaluate = _Recorder(objective)
     N = s.pop_size
@@ -759,18 +767,18 @@ class _Individual(list):
         self.fitness = _Fitness()
 
 
-def _sel_crowded_tournament(individuals: list, k: int) -> list:
+def _sel_crowded_tournament(individuals: list, k: int, rnd: random.Random) -> list:
     """Binary tournament on dominance, then crowding distance, for any population size.
 
     DEAP's ``selTournamentDCD`` needs ``len(individuals)`` divisible by 4 when
     ``k == len(individuals)``, which the paper's N = 30 is not; this draws
-    pairs with replacement from :mod:`random` instead.
+    pairs with replacement from the run's own ``rnd`` instead.
     """
     chosen = []
     n = len(individuals)
     for _ in range(k):
-        a = individuals[random.randrange(n)]
-        b = individuals[random.randrange(n)]
+        a = individuals[rnd.randrange(n)]
+        b = individuals[rnd.randrange(n)]
         if a.fitness.dominates(b.fitness):
             chosen.append(a)
         elif b.fitness.dominates(a.fitness):
@@ -778,23 +786,23 @@ def _sel_crowded_tournament(individuals: list, k: int) -> list:
         elif a.fitness.crowding_dist != b.fitness.crowding_dist:
             chosen.append(a if a.fitness.crowding_dist > b.fitness.crowding_dist else b)
         else:
-            chosen.append(a if random.random() <= 0.5 else b)
+            chosen.append(a if rnd.random() <= 0.5 else b)
     return chosen
 
 
-def _nsga2_toolbox(space: DesignSpace, s: GASettings) -> base.Toolbox:
+def _nsga2_toolbox(space: DesignSpace, s: GASettings, rnd: random.Random) -> base.Toolbox:
     lo, hi = list(space.lower), list(space.upper)
     indpb = s.nsga2_indpb if s.nsga2_indpb is not None else 1.0 / space.n_var
     tb = base.Toolbox()
     tb.register(
         "individual",
-        lambda: _Individual(random.uniform(a, b) for a, b in zip(lo, hi, strict=True)),
+        lambda: _Individual(rnd.uniform(a, b) for a, b in zip(lo, hi, strict=True)),
     )
     tb.register("population", lambda n: [tb.individual() for _ in range(n)])
     tb.register("mate", tools.cxSimulatedBinaryBounded, eta=s.nsga2_eta_crossover, low=lo, up=hi)
     tb.register("mutate", tools.mutPolynomialBounded, eta=s.nsga2_eta_mutation, low=lo, up=hi,
                 indpb=indpb)
-    tb.register("select_parents", _sel_crowded_tournament)
+    tb.register("select_parents", _sel_crowded_tournament, rnd=rnd)
     tb.register("select", tools.selNSGA2)
     return tb
 
@@ -806,10 +814,37 @@ def _clone(ind: _Individual) -> _Individual:
 
 
 def _run_nsga2(
-    objective: ObjectiveFn, space: DesignSpace, s: GASettings, rng: np.random.Generator
+    objective: ObjectiveFn, space: DesignSpace, s: GASettings, seed: int
 ) -> MOGAResult:
-    del rng  # DEAP's operators draw from the module-level `random`, seeded by `run`.
-    tb = _nsga2_toolbox(space, s)
+    # DEAP's operators take no generator: they call `random.random()` through
+    # the `random` name of their own modules. Binding that name to a private
+    # Random for the run keeps the run's stream to itself, whatever other
+    # threads in the process (a dask worker's event loop, say) draw from the
+    # global one. Random(seed) gives the stream random.seed(seed) gave before.
+    rnd = random.Random(seed)
+    with _private_deap_random(rnd):
+        return _nsga2_loop(objective, space, s, rnd)
+
+
+@contextmanager
+def _private_deap_random(rnd: random.Random) -> Iterator[None]:
+    """Make DEAP's crossover and mutation operators draw from ``rnd`` (not thread-safe
+    across runs: one run at a time per process, as the sweep's executors do)."""
+    modules = (deap_crossover, deap_mutation)
+    saved = [m.random for m in modules]
+    for m in modules:
+        m.random = rnd
+    try:
+        yield
+    finally:
+        for m, r in zip(modules, saved, strict=True):
+            m.random = r
+
+
+def _nsga2_loop(
+    objective: ObjectiveFn, space: DesignSpace, s: GASettings, rnd: random.Random
+) -> MOGAResult:
+    tb = _nsga2_toolbox(space, s, rnd)
     evaluate = _Recorder(objective)
     lo, hi = space.lo, space.hi
 
@@ -829,7 +864,7 @@ def _run_nsga2(
     for g in range(1, s.generations + 1):
         offspring = [_clone(i) for i in tb.select_parents(pop, s.pop_size)]
         for a, b in zip(offspring[::2], offspring[1::2], strict=False):
-            if random.random() <= s.nsga2_cxpb:
+            if rnd.random() <= s.nsga2_cxpb:
                 tb.mate(a, b)
             tb.mutate(a)
             tb.mutate(b)
@@ -881,8 +916,9 @@ def run(
     settings : GASettings
         Engine and hyperparameters.
     seed : int
-        Seeds both :mod:`random` (DEAP operators) and the numpy Generator
-        used by the gamultiobj operators, >= 0.
+        Seeds the run's own generators, >= 0: a numpy Generator for the
+        gamultiobj operators, a :class:`random.Random` for the nsga2 (DEAP)
+        operators.
 
     Returns
     -------
@@ -898,6 +934,4 @@ def run(
     (330, True)
     """
     seed = _check_int("seed", seed, 0)
-    random.seed(seed)
-    rng = np.random.default_rng(seed)
-    return ENGINES[settings.engine](objective, space, settings, rng)
+    return ENGINES[settings.engine](objective, space, settings, seed)

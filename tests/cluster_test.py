@@ -287,3 +287,14 @@ def test_package_and_default_sweep_work_without_dask(tmp_path):
          "local-cluster"], capture_output=True, text=True, timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stderr
     assert "dask" in proc.stderr and "distributed" in proc.stderr
+
+
+def test_cli_local_cluster_matches_pool_for_nsga2(tmp_path, capsys):
+    # The nsga2 engine (DEAP operators) draws from a private Random, so dask's
+    # own use of the global `random` cannot change its files.
+    args = ["sweep", "--engine", "nsga2", "--objective", "toy", "--chi", "0.6", "1.0", "1.4",
+            "1.8", "--pop", "8", "--gens", "4", "--no-progress", "--workers", "2"]
+    assert main(args + ["--out", str(tmp_path / "pool")]) == 0
+    assert main(args + ["--out", str(tmp_path / "dask"), "--scheduler", "local-cluster"]) == 0
+    a = tree(tmp_path / "pool")
+    assert len(a) == 4 and a == tree(tmp_path / "dask")

@@ -305,3 +305,27 @@ def test_crowding_distance_equals_deap_when_each_objective_spans_zero_to_one():
     F[1] = 1.0, 0.0
     got = moga.crowding_distance(rng.random((10, 3)), F, np.ones(10, dtype=np.int64))
     assert np.allclose(got, _deap_crowding(F), rtol=1e-12)
+
+
+def test_nsga2_stream_is_private_to_the_run():
+    """Another thread drawing from the global `random` (as a dask worker's event
+    loop may) must not shift an nsga2 run; the run must not touch the global state."""
+    import random
+
+    def schaffer(X):
+        return np.column_stack([X[:, 0] ** 2, (X[:, 0] - 2) ** 2])
+
+    def noisy(X):
+        for _ in range(7):  # draws interleaved with the run's, like a foreign thread
+            random.random()
+        return schaffer(X)
+
+    space = moga.DesignSpace(("x",), (-5.0,), (5.0,))
+    s = moga.GASettings(engine="nsga2", pop_size=12, generations=5)
+    random.seed(1234)
+    before = random.getstate()
+    clean = moga.run(schaffer, space, s, seed=3)
+    assert random.getstate() == before
+    shifted = moga.run(noisy, space, s, seed=3)
+    np.testing.assert_array_equal(clean.X_eval, shifted.X_eval)
+    np.testing.assert_array_equal(clean.F_eval, shifted.F_eval)
