@@ -51,9 +51,10 @@ gene of a mutation child is redrawn uniformly in its bounds with probability
 are plain copies of their parent.
 
 Random numbers: the ``gamultiobj`` engine draws only from a
-:class:`numpy.random.Generator` seeded per run; the ``nsga2`` engine draws from a private :class:`random.Random` seeded
-per run, which DEAP's crossover and mutation operators are made to use for the
-run's duration (they call ``random.random()`` with no generator argument).
+:class:`numpy.random.Generator` seeded per run; the ``nsga2`` engine draws
+from a private :class:`random.Random` seeded per run, which DEAP's crossover
+and mutation operators are made to use for the run's duration (they call
+``random.random()`` with no generator argument).
 The global :mod:`random` state is never read or seeded, so other threads that
 draw from it (a dask worker's event loop) cannot shift a run's stream. Runs in
 one process must still not be interleaved (threads), since the operators'
