@@ -94,6 +94,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils import selection
 from fosp_utils.experiment import (
     MAX_SEEDS,
     METHODS,
@@ -465,22 +466,22 @@ def knee_index(f1: NDArray, f2: NDArray) -> int:
 
 
 def best_under_budget(itae: NDArray, energy: NDArray, budget: float) -> int:
-    """Index of the smallest ITAE among designs with ``energy <= budget``.
+    """Index of the smallest ITAE among designs with ``energy <= budget``
+    (:func:`fosp_utils.selection.best_under_budget`, the book's one rule).
 
     Raises
     ------
     ValueError
         If no finite design meets the budget (names the smallest energy).
     """
-    itae, energy = np.asarray(itae, dtype=float), np.asarray(energy, dtype=float)
-    ok = np.isfinite(itae) & np.isfinite(energy) & (energy <= budget)
-    if not ok.any():
+    i = selection.best_under_budget(itae, energy, budget)
+    if i is None:
+        energy = np.asarray(energy, dtype=float)
         finite = energy[np.isfinite(energy)]
         least = f"{finite.min():.6g}" if finite.size else "none (no stable design)"
         raise ValueError(f"[choose] energy_budget = {budget:g}: no design found has energy "
                          f"<= the budget; the smallest energy found is {least} s")
-    idx = np.flatnonzero(ok)
-    return int(idx[np.lexsort((energy[idx], itae[idx]))[0]])
+    return i
 
 
 @dataclass(frozen=True)
