@@ -9,6 +9,8 @@ The public contract is small::
 
 from fosp_utils.export import export_design
 from fosp_utils.identify import Identification, identify
+from fosp_utils.batch import evaluate_batch
+from fosp_utils.exact import ACCURACY_THRESHOLD, AccuracyWarning
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
@@ -23,6 +25,9 @@ __all__ = [
     "Response",
     "Evaluation",
     "evaluate",
+    "evaluate_batch",
+    "AccuracyWarning",
+    "ACCURACY_THRESHOLD",
     "simulate",
     "check_stability",
     "StabilityResult",
