@@ -7,10 +7,11 @@ The public contract is small::
     ev.itae, ev.energy, ev.stable
 """
 
-from fosp_utils.export import export_design
-from fosp_utils.identify import Identification, identify
 from fosp_utils.batch import evaluate_batch
 from fosp_utils.exact import ACCURACY_THRESHOLD, AccuracyWarning
+from fosp_utils.export import export_design
+from fosp_utils.floor import FloorResult, itae_floor
+from fosp_utils.identify import Identification, identify
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import Evaluation, ExactSettings, Response, evaluate, simulate
@@ -34,5 +35,7 @@ __all__ = [
     "identify",
     "Identification",
     "export_design",
+    "itae_floor",
+    "FloorResult",
 ]
 __version__ = "0.1.0"
