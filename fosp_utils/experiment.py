@@ -164,6 +164,15 @@ register_objective(Objective(
     options={"measures": ("itae", "energy")},
 ))
 register_objective(Objective(
+    "deviation", "fosp_utils.objectives:loop_objective",
+    "a practitioner's problem: ITAE (s^2) and the energy of the control deviation from "
+    "its steady value, integral of (u - u_ss)^2 (s), with u_ss = 0 before the set-point "
+    "step, r/K after it and r/K - d after the load (the plant input is u + d); holding "
+    "the load off costs nothing, so leaving it uncorrected is not rewarded",
+    columns=("itae", "deviation_energy"), variables=("kp", "ki", "lam"),
+    options={"measures": ("itae", "deviation_energy")},
+))
+register_objective(Objective(
     "zdt1", "fosp_utils.toy_problems:zdt1",
     "test problem: ZDT1 on the box mapped to [0, 1]^3 (known front, no simulator)",
 ))

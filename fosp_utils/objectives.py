@@ -20,7 +20,8 @@ __all__ = ["loop_objective"]
 
 
 def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) -> ObjectiveFn:
-    """``f(X)``: two quantities of :func:`fosp_utils.simulate.evaluate` for each design.
+    """``f(X)``: two quantities of :func:`fosp_utils.simulate.evaluate` for each design,
+    computed for the whole population by :func:`fosp_utils.batch.evaluate_batch`.
 
     Parameters
     ----------
@@ -40,22 +41,26 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
     """
     # Imported here so that spawned workers pay for the simulator only when
     # a job uses it.
-    from fosp_utils.simulate import evaluate
+    from fosp_utils.batch import evaluate_batch
 
     first, second = measures
     plant, model, chi, method, scenario = job.plant, job.model, job.chi, job.method, job.scenario
 
     def f(X: NDArray[np.float64]) -> NDArray[np.float64]:
+        # One batched call per population: the engine shares the grid, plant and
+        # model work across designs and gives each design the floats evaluate()
+        # would (tests/batch_test.py).
+        X = np.asarray(X, dtype=float)
+        designs = np.column_stack([X[:, :3], np.full(len(X), chi)])
+        try:
+            evs = evaluate_batch(designs, plant=plant, model=model, method=method,
+                                 scenario=scenario)
+        except Exception as e:
+            raise RuntimeError(
+                f"evaluate_batch failed for {len(X)} designs at chi={chi!r}, method={method!r}"
+            ) from e
         out = np.empty((len(X), 2))
-        for i, (kp, ki, lam) in enumerate(X):
-            try:
-                ev = evaluate(float(kp), float(ki), float(lam), chi, plant=plant, model=model,
-                              method=method, scenario=scenario)
-            except Exception as e:
-                raise RuntimeError(
-                    f"evaluate failed for kp={kp!r}, ki={ki!r}, lam={lam!r}, chi={chi!r}, "
-                    f"method={method!r}"
-                ) from e
+        for i, ev in enumerate(evs):
             out[i] = ((getattr(ev, first), getattr(ev, second)) if ev.stable
                       else (math.inf, math.inf))
         return out
