@@ -60,4 +60,18 @@ sweep-mutation: $(STAMP)
 	$(PY) -m fosp_utils sweep --seeds 21 --chi 0.6 1.0 1.4 --mutation uniform \
 	  --mutation-rate 0.05 --out results/mutation-uniform $(SWEEP_ARGS)
 
-results: sweep sweep-seeds sweep-mutation
+# The study across the class (chapter "Across the class"): five plant orders,
+# T = 20 s, the scenario's times scaled by n/4 (fosp_utils/classstudy.py; the
+# arguments are checked against it by tests/classstudy_test.py). Results go
+# under $(FOSP_RESULTS) if set, else results/. A few minutes on two cores.
+CLASS_OUT = $(or $(FOSP_RESULTS),results)/class
+CLASS_SEEDS = --chi 0.4 0.8 1 1.2 1.6 --seeds 5
+.PHONY: sweep-class
+sweep-class: $(STAMP)
+	$(PY) -m fosp_utils sweep --plant 1,20,3 --t-r 3.75 --t-d 375 --t-end 750 $(CLASS_SEEDS) --out $(CLASS_OUT)/n3 $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --plant 1,20,4.5 --t-r 5.625 --t-d 562.5 --t-end 1125 $(CLASS_SEEDS) --out $(CLASS_OUT)/n4.5 $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --plant 1,20,5 --t-r 6.25 --t-d 625 --t-end 1250 $(CLASS_SEEDS) --out $(CLASS_OUT)/n5 $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --plant 1,20,6 --t-r 7.5 --t-d 750 --t-end 1500 $(CLASS_SEEDS) --out $(CLASS_OUT)/n6 $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --plant 1,20,8 --t-r 10 --t-d 1000 --t-end 2000 $(CLASS_SEEDS) --out $(CLASS_OUT)/n8 $(SWEEP_ARGS)
+
+results: sweep sweep-seeds sweep-mutation sweep-class

@@ -20,6 +20,7 @@ parts:
       - file: notebooks/07-stability
       - file: notebooks/08-robustness
       - file: notebooks/09-baselines
+      - file: notebooks/11-across-the-class
       - file: book/verdict
   - caption: Appendices
     chapters:

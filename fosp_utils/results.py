@@ -76,6 +76,8 @@ __all__ = [
     "load",
     "load_paper",
     "load_seeds",
+    "CLASS_SWEEPS",
+    "load_class",
     "TABLES",
     "final_error",
     "recovery_box",
@@ -138,6 +140,27 @@ MUTATION_SWEEP = SweepSpec(
     "mutation-uniform", chis=(0.6, 1.0, 1.4), seeds=21, make_target="make sweep-mutation",
     job_options={"settings": GASettings(mutation="uniform", mutation_rate=0.05)},
 )
+
+
+def _class_sweeps() -> dict[float, SweepSpec]:
+    from fosp_utils.classstudy import (
+        CLASS_CHIS,
+        CLASS_ORDERS,
+        CLASS_SEEDS,
+        class_folder,
+        class_plant,
+        class_scenario,
+    )
+
+    return {n: SweepSpec(class_folder(n), chis=CLASS_CHIS, seeds=CLASS_SEEDS,
+                         make_target="make sweep-class",
+                         job_options={"plant": class_plant(n), "scenario": class_scenario(n)})
+            for n in CLASS_ORDERS}
+
+
+#: The study across the class (``make sweep-class``): one sweep per plant order
+#: of :mod:`fosp_utils.classstudy`, keyed by the order.
+CLASS_SWEEPS: dict[float, SweepSpec] = _class_sweeps()
 
 
 def results_root() -> Path:
@@ -370,6 +393,22 @@ def load_seeds(root: str | os.PathLike[str] | None = None, *, current: bool = Fa
         ``make sweep-seeds`` (a few minutes on two cores).
     """
     return load(SEEDS_SWEEP, root, compute=False, current=current)
+
+
+def load_class(n: float, root: str | os.PathLike[str] | None = None, *,
+               current: bool = False) -> Sweep:
+    """The class study's sweep of plant order ``n`` (:data:`CLASS_SWEEPS`); never computed here.
+
+    Raises
+    ------
+    ValueError
+        If ``n`` is not an order of the study.
+    MissingResults
+        If a run is missing or unusable; the message says to run ``make sweep-class``.
+    """
+    if n not in CLASS_SWEEPS:
+        raise ValueError(f"n must be one of the study's orders {sorted(CLASS_SWEEPS)}, got {n!r}")
+    return load(CLASS_SWEEPS[n], root, compute=False, current=current)
 
 
 def final_error(table: Mapping[str, NDArray], scenario: Scenario = PAPER_SCENARIO) -> NDArray:
