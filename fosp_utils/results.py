@@ -10,7 +10,10 @@ The chapters read two sweeps (see the Makefile targets ``sweep`` and
     The same with 21 seeds per chi (:data:`SEEDS_SWEEP`), for the statistics
     of chapter 5.
 
-Both are found under :func:`results_root`, located from this package's
+The class study (chapter "Across the class", ``make sweep-class``) adds one
+sweep per plant order, :data:`CLASS_SWEEPS`, read by :func:`load_class`.
+
+All are found under :func:`results_root`, located from this package's
 install location (the repository's ``results/`` beside ``fosp_utils/``),
 never from the working directory: Jupyter Book and nbval run a notebook with
 its own folder as the working directory.
