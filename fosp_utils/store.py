@@ -50,7 +50,9 @@ this order:
     (:data:`RESULT_CODE`: models, scenario, inversion, metrics, stability,
     simulators, GA, jobs and seeds, objectives); not this store, the sweep,
     executors, cluster, CLI or readers, so editing those leaves stored
-    results current.
+    results current. Each covered module enters by its syntax tree without
+    docstrings (:func:`code_fingerprint`): rewording a comment or docstring
+    leaves results current too.
 ``packages``
     ``{"python", "numpy", "scipy", "deap", "moocore"}`` version strings.
 ``config``
@@ -94,6 +96,7 @@ are the strings ``"inf"``, ``"-inf"`` and ``"nan"`` (an unstable design has
 
 from __future__ import annotations
 
+import ast
 import errno
 import fcntl
 import hashlib
@@ -164,15 +167,50 @@ class ResultError(ValueError):
 
 
 def code_version() -> dict[str, str]:
-    """``fosp_utils`` version and SHA-256 of the :data:`RESULT_CODE` source files."""
+    """``fosp_utils`` version and SHA-256 of the :data:`RESULT_CODE` modules' code.
+
+    Each module is hashed by its syntax tree with docstrings removed
+    (:func:`code_fingerprint`), so an edit to comments, docstrings or layout
+    leaves stored results current, while any edit to what the code does marks
+    them stale.
+    """
     import fosp_utils
 
     pkg = Path(fosp_utils.__file__).parent
     h = hashlib.sha256()
     for name in RESULT_CODE:
-        p = pkg / name
-        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+        h.update(name.encode() + b"\0" + _fingerprint_of(pkg / name).encode() + b"\0")
     return {"fosp_utils": str(fosp_utils.__version__), "source_sha256": h.hexdigest()}
+
+
+def code_fingerprint(source: str) -> str:
+    """SHA-256 of a module's syntax tree without docstrings, comments or layout.
+
+    ``ast.dump`` without line and column attributes is the same for two
+    sources that differ only in comments, blank lines, line breaks or
+    docstrings (the leading string constant of a module, class or function).
+    """
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            body = node.body
+            if (body and isinstance(body[0], ast.Expr) and isinstance(body[0].value, ast.Constant)
+                    and isinstance(body[0].value.value, str)):
+                node.body = body[1:] or [ast.Pass()]
+    return hashlib.sha256(ast.dump(tree, include_attributes=False).encode()).hexdigest()
+
+
+# Fingerprints by (path, mtime, size): a module is parsed again only when it
+# changed, so a sweep that re-hashes before each write stays cheap.
+_FINGERPRINTS: dict[tuple[str, int, int], str] = {}
+
+
+def _fingerprint_of(path: Path) -> str:
+    st = path.stat()
+    key = (str(path), st.st_mtime_ns, st.st_size)
+    if key not in _FINGERPRINTS:
+        _FINGERPRINTS[key] = code_fingerprint(path.read_text(encoding="utf-8"))
+    return _FINGERPRINTS[key]
 
 
 def package_versions() -> dict[str, str]:

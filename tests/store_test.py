@@ -301,9 +301,27 @@ def test_editing_executors_cli_or_store_leaves_results_current(tmp_path):
         with open(tmp_path / "fosp_utils" / name, "a") as fh:
             fh.write("\n# an edit that cannot change a number\n")
     assert _hash_of(tmp_path) == before
-    with open(tmp_path / "fosp_utils" / "simulate.py", "a") as fh:
-        fh.write("\n# an edit to a module that computes numbers\n")
+    # Comments, docstrings and layout of a module that computes numbers do not
+    # count either: the hash is over its syntax tree without docstrings.
+    sim = tmp_path / "fosp_utils" / "simulate.py"
+    src = sim.read_text()
+    edited = src.replace('"""', '"""Reworded. ', 1) + "\n\n# a comment-only edit\n"
+    sim.write_text(edited)
+    assert _hash_of(tmp_path) == before
+    with open(sim, "a") as fh:
+        fh.write("\n_AN_EDIT_THAT_RUNS = 1\n")
     assert _hash_of(tmp_path) != before
+
+
+def test_code_fingerprint_ignores_comments_and_docstrings_only():
+    a = 'def f(x):\n    """Doc."""\n    return x + 1  # why\n'
+    b = 'def f(x):\n    """Other words."""\n\n    return (x +\n            1)\n'
+    c = 'def f(x):\n    """Doc."""\n    return x + 2\n'
+    assert store.code_fingerprint(a) == store.code_fingerprint(b)
+    assert store.code_fingerprint(a) != store.code_fingerprint(c)
+    # A function whose body is only a docstring still has a body.
+    assert store.code_fingerprint('def g():\n    """Doc."""\n') == store.code_fingerprint(
+        "def g():\n    pass\n")
 
 
 NOT_RESULT_CODE = {"__init__.py", "__main__.py", "sweep.py", "store.py", "executors.py",
