@@ -32,6 +32,7 @@ from pathlib import Path
 from fosp_utils.models import CHI_MIN, Plant
 from fosp_utils.moga import PAPER_SETTINGS, PAPER_SPACE, DesignSpace, GASettings, ObjectiveFn
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
+from fosp_utils.simulate import METHODS  # the one registry of simulation methods
 
 __all__ = [
     "PAPER_CHIS",
@@ -54,8 +55,6 @@ __all__ = [
 
 #: The paper's nine predictor orders (Sec. 4); the one chi grid of the package.
 PAPER_CHIS: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8)
-#: Simulation methods of :func:`fosp_utils.simulate.evaluate`.
-METHODS: tuple[str, ...] = ("exact", "approx")
 #: Largest number of seeds per chi of one sweep. A sweep keeps one outcome
 #: per job in memory; 100,000 seeds of the paper's grid is 900,000 jobs,
 #: years of computing on one machine.

@@ -18,6 +18,8 @@ exact ones are :func:`fosp_utils.stability.check_stability`'s.
 
 from __future__ import annotations
 
+from typing import Protocol, runtime_checkable
+
 import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -128,26 +130,33 @@ def closed_loop_frd(
     return control.frd(data, w, inputs=["r", "d"], outputs=["y", "u"])
 
 
-class TimeResult:
+@runtime_checkable
+class TimeResult(Protocol):
     """The one shape of every simulated result in the package.
 
     :class:`fosp_utils.simulate.Response`, :class:`fosp_utils.approx_sim.ApproxResult`
-    and :class:`fosp_utils.smith.SmithResponse` all carry
+    and :class:`fosp_utils.smith.SmithResponse` subclass it (each is a frozen
+    dataclass with fields of its own after these) and all carry
 
     * ``t``: the time grid in seconds, shape ``(N,)``;
     * ``y``, ``u``: plant output and controller output, shape ``(N,)``, or
       ``(m, N)`` for a batch of ``m`` designs;
+    * ``r`` and ``d``: set point and input disturbance on ``t``, shape ``(N,)``
+      (None when a result does not keep them);
     * ``itae`` (s^2) and ``energy`` (s): floats, or arrays of shape ``(m,)``;
-    * ``r`` and ``d``: set point and input disturbance on ``t`` (None when a
-      result does not keep them);
 
     and convert to python-control's :class:`control.TimeResponseData` with
-    :meth:`to_time_response`.
+    :meth:`to_time_response`. ``isinstance(x, TimeResult)`` checks the
+    attributes of any object.
     """
 
     t: NDArray[np.float64]
     y: NDArray[np.float64]
     u: NDArray[np.float64]
+    r: NDArray[np.float64] | None
+    d: NDArray[np.float64] | None
+    itae: float | NDArray[np.float64]
+    energy: float | NDArray[np.float64]
 
     def to_time_response(self) -> control.TimeResponseData:
         """The response as :class:`control.TimeResponseData`.
@@ -157,8 +166,7 @@ class TimeResult:
         """
         y, u = np.asarray(self.y), np.asarray(self.u)
         outputs = np.stack([y, u])
-        given = [(name, getattr(self, name, None)) for name in ("r", "d")]
-        given = [(name, v) for name, v in given if v is not None]
+        given = [(name, v) for name, v in (("r", self.r), ("d", self.d)) if v is not None]
         inputs = None
         if given:
             inputs = np.stack([np.broadcast_to(v, y.shape) for _, v in given])

@@ -68,7 +68,22 @@ import numpy as np
 from deap import base, tools
 from numpy.typing import ArrayLike, NDArray
 
+from fosp_utils.ga_operators import (  # re-exported: gamultiobj's operators
+    MUTATIONS,
+    _spread,
+    crossover_intermediate,
+    mutate_adaptfeasible,
+    mutate_uniform,
+    tournament,
+)
 from fosp_utils.models import LAMBDA_RANGE
+from fosp_utils.pareto import (  # re-exported: the engines' ranking lives in pareto.py
+    crowding_distance,
+    nondominated_mask,
+    nondominated_rank,
+    sanitize_objectives,
+    trim_population,
+)
 
 __all__ = [
     "ObjectiveFn",
@@ -99,11 +114,6 @@ ObjectiveFn = Callable[[NDArray[np.float64]], ArrayLike]
 #: Distance kept from the ends of the open interval lam in (0, 2).
 LAMBDA_MARGIN: float = 0.01
 
-# gamultiobj's ConstraintTolerance default: a gene this close to a bound
-# counts as "on the bound" when mutationadaptfeasible builds its directions.
-_ACTIVE_TOL: float = 1e-3
-# Geometric ratio of the front shares in MATLAB's trimPopulation.
-_GP_RATIO: float = 0.8
 
 
 @dataclass(frozen=True)
@@ -176,8 +186,10 @@ class DesignSpace:
 #: The search box of the sweep. The paper gives only lam in (0, 2); we keep
 #: 0.01 away from both ends (lam = 0 has no integral action, lam = 2 leaves
 #: no phase margin) so that every design is valid for ``Design``. For kp and
-#: ki the classical PI tunings of 1/(20 s + 1)**4 (NOTES Sec. 6: Kc 0.3-0.7,
-#: tau_I 30-54 s, so ki ~ 0.01 1/s) sit near the low end of the box: the lower
+#: ki the classical PI tunings of 1/(20 s + 1)**4 (computed in chapter 9:
+#: SIMC on the half-rule model gives Kc ~ 0.30, tau_I = 30 s; an ITAE-optimal
+#: PI lies near Kp 0.70, Ti 54 s; so ki = Kc/tau_I ~ 0.01 1/s) sit near the
+#: low end of the box: the lower
 #: bounds, 30x and 10x below them, reach the sluggish low-energy end of the
 #: front (the paper's Fig. 7), and the upper bounds, 30x and 200x above them,
 #: admit the very aggressive, volatile designs of the paper's Fig. 6; with
@@ -328,306 +340,6 @@ class MOGAResult:
     archive_X: NDArray[np.float64]
     archive_F: NDArray[np.float64]
     history: tuple[GenerationStats, ...] = field(default=())
-
-
-# ---------------------------------------------------------------------------
-# Ranking, crowding, trimming (shared by the engines and by the tests)
-
-
-def sanitize_objectives(F: ArrayLike, m: int) -> NDArray[np.float64]:
-    """Return ``F`` as an ``(m, 2)`` float array with non-finite rows set to ``inf``.
-
-    Raises
-    ------
-    ValueError
-        If the shape is not ``(m, 2)``.
-    """
-    F = np.array(F, dtype=float)
-    if F.shape != (m, 2):
-        raise ValueError(f"objective must return an array of shape ({m}, 2), got {F.shape}")
-    bad = ~np.isfinite(F).all(axis=1)
-    F[bad] = np.inf
-    return F
-
-
-def _dominance_matrix(F: NDArray[np.float64]) -> NDArray[np.bool_]:
-    # d[i, j]: i dominates j. Only comparisons, so inf rows are safe:
-    # (inf, inf) <= (inf, inf) holds but < does not.
-    le = (F[:, None, :] <= F[None, :, :]).all(axis=2)
-    lt = (F[:, None, :] < F[None, :, :]).any(axis=2)
-    return le & lt
-
-
-def nondominated_rank(F: ArrayLike) -> NDArray[np.int64]:
-    """Non-dominated sorting rank of each row of ``F`` (1 = Pareto front).
-
-    Parameters
-    ----------
-    F : array_like, shape (m, k)
-        Objectives, minimised; ``inf`` allowed, NaN not.
-
-    Returns
-    -------
-    ndarray of int, shape (m,)
-    """
-    F = np.asarray(F, dtype=float)
-    m = F.shape[0]
-    dom = _dominance_matrix(F)
-    n_dominators = dom.sum(axis=0)
-    rank = np.zeros(m, dtype=np.int64)
-    remaining = np.ones(m, dtype=bool)
-    r = 0
-    while remaining.any():
-        r += 1
-        current = remaining & (n_dominators == 0)
-        rank[current] = r
-        remaining &= ~current
-        n_dominators = n_dominators - dom[current].sum(axis=0)
-    return rank
-
-
-def nondominated_mask(F: ArrayLike) -> NDArray[np.bool_]:
-    """True for rows of ``F`` that no other row dominates."""
-    F = np.asarray(F, dtype=float)
-    return ~_dominance_matrix(F).any(axis=0)
-
-
-def _front_crowding(data: NDArray[np.float64]) -> NDArray[np.float64]:
-    # MATLAB distancecrowding: each column scaled by 1 + max|x|, ends get inf,
-    # interior points add the gap between their sorted neighbours.
-    n = data.shape[0]
-    d = np.zeros(n)
-    for col in data.T:
-        col = col / (1.0 + np.max(np.abs(col)))
-        order = np.argsort(col, kind="stable")
-        d[order[0]] = np.inf
-        d[order[-1]] = np.inf
-        if n > 2:
-            d[order[1:-1]] += col[order[2:]] - col[order[:-2]]
-    return d
-
-
-def crowding_distance(
-    X: NDArray[np.float64], F: NDArray[np.float64], rank: NDArray[np.int64]
-) -> NDArray[np.float64]:
-    """Crowding distance of every individual within its front (MATLAB ``distancecrowding``).
-
-    Objective space, each objective scaled by ``1 + max|f|`` over the front.
-    A front containing non-finite objectives (unstable designs) is measured
-    in decision space instead, as MATLAB does, so no ``inf - inf`` occurs.
-
-    Returns
-    -------
-    ndarray, shape (m,)
-        ``inf`` at the ends of each front.
-    """
-    d = np.zeros(len(rank))
-    for r in np.unique(rank):
-        idx = np.flatnonzero(rank == r)
-        Fr = F[idx]
-        data = Fr if np.isfinite(Fr).all() else X[idx]
-        d[idx] = _front_crowding(data)
-    return d
-
-
-def trim_population(
-    rank: NDArray[np.int64], crowding: NDArray[np.float64], n_keep: int, pareto_fraction: float
-) -> NDArray[np.int64]:
-    """Indices (ascending) of the ``n_keep`` survivors, MATLAB ``trimPopulation``.
-
-    Front 1 keeps at most ``ceil(pareto_fraction * n_keep)``; front ``i``
-    of ``K`` is allowed ``ceil(n_keep 0.8**(i-1) 0.2 / (1 - 0.8**K))`` plus
-    what earlier fronts could not use. While fewer than ``n_keep`` are
-    allowed, the allowances grow by about 10% from the last front backwards.
-    Within a front the largest crowding distances survive (ties: lower
-    index). A final cut drops the worst (rank, then smallest distance).
-    """
-    n = len(rank)
-    if n <= n_keep:
-        return np.arange(n)
-    fronts = np.unique(rank)
-    K = len(fronts)
-    available = np.array([np.count_nonzero(rank == r) for r in fronts])
-    retain = np.zeros(K, dtype=np.int64)
-    retain[0] = min(math.ceil(n_keep * pareto_fraction), available[0])
-    if K > 1:
-        # MATLAB never resets the carry-over once set; kept for fidelity.
-        carry = 0
-        for i in range(1, K):
-            allowed = (
-                math.ceil(n_keep * _GP_RATIO**i * (1 - _GP_RATIO) / (1 - _GP_RATIO**K)) + carry
-            )
-            if allowed <= available[i]:
-                retain[i] = allowed
-            else:
-                retain[i] = available[i]
-                carry = allowed - available[i]
-    front, increase = K - 1, 0.10
-    for _ in range(100 * n + 100):  # terminates long before: each pass adds >= 1
-        if retain.sum() > n_keep:
-            break
-        if retain[front] < available[front]:
-            retain[front] = min(available[front], math.ceil(retain[front] * (1 + increase)))
-            increase *= 0.95
-        if front == 0:
-            front, increase = K - 1, 0.10
-        else:
-            front -= 1
-    keep = np.zeros(n, dtype=bool)
-    for i, r in enumerate(fronts):
-        idx = np.flatnonzero(rank == r)
-        order = np.argsort(-crowding[idx], kind="stable")
-        keep[idx[order[: retain[i]]]] = True
-    kept = np.flatnonzero(keep)
-    excess = len(kept) - n_keep
-    if excess > 0:
-        order = np.lexsort((-crowding[kept], rank[kept]))  # rank asc, distance desc
-        kept = np.sort(kept[order[:n_keep]])
-    return kept
-
-
-# ---------------------------------------------------------------------------
-# gamultiobj operators
-
-
-def tournament(
-    rank: NDArray[np.int64], crowding: NDArray[np.float64], n: int, rng: np.random.Generator,
-    size: int = 2,
-) -> NDArray[np.int64]:
-    """``n`` winners of tournaments of ``size`` random players (with replacement).
-
-    The lower rank wins; at equal rank the larger crowding distance; ties
-    keep the earlier player (MATLAB ``selectiontournament``).
-    """
-    players = rng.integers(0, len(rank), size=(n, size))
-    winner = players[:, 0].copy()
-    for j in range(1, size):
-        p = players[:, j]
-        better = (rank[p] < rank[winner]) | (
-            (rank[p] == rank[winner]) & (crowding[p] > crowding[winner])
-        )
-        winner = np.where(better, p, winner)
-    return winner
-
-
-def crossover_intermediate(
-    X: NDArray[np.float64], parents: NDArray[np.int64], rng: np.random.Generator
-) -> NDArray[np.float64]:
-    """``crossoverintermediate`` with ratio 1: ``p1 + u (p2 - p1)``, ``u ~ U(0,1)`` per gene.
-
-    ``parents`` holds consecutive pairs; one child per pair, inside the box
-    with the two parents at opposite corners.
-    """
-    p1 = X[parents[0::2]]
-    p2 = X[parents[1::2]]
-    u = rng.random(p1.shape)
-    return p1 + u * (p2 - p1)
-
-
-def _matlab_round(x: NDArray[np.float64]) -> NDArray[np.float64]:
-    # MATLAB rounds halves away from zero; numpy rounds them to even.
-    return np.sign(x) * np.floor(np.abs(x) + 0.5)
-
-
-def mutate_adaptfeasible(
-    X: NDArray[np.float64],
-    parents: NDArray[np.int64],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    step_size: float,
-    rng: np.random.Generator,
-) -> NDArray[np.float64]:
-    """MATLAB ``mutationadaptfeasible`` for a box, without variable scaling.
-
-    For each parent ``x`` a random MADS positive basis is drawn: a lower
-    triangular matrix with diagonal ``+-1/sqrt(step_size)`` and integer
-    entries in ``[0, 1/sqrt(step_size)]`` below it, rows and columns permuted;
-    coordinate directions of bounds that ``x`` touches (within 1e-3) are
-    added. The trial points ``x + step_size * d`` over these directions with
-    both signs are tried in random order and the first one inside the box is
-    the child; if none is, the child is a copy of ``x``.
-
-    As in MATLAB the step is in absolute units (bound constraints alone do
-    not trigger its log scaling), and the sign sequence is fixed (``+`` for
-    the first half of the trials) while the direction order is random.
-    Unlike MATLAB, which accepts trial points up to ConstraintTolerance
-    outside the box, children here lie inside the box exactly.
-    """
-    n_var = X.shape[1]
-    eye = np.eye(n_var)
-    poll = 1.0 / math.sqrt(step_size)
-    kids = np.empty((len(parents), n_var))
-    for c, p in enumerate(parents):
-        x = X[p]
-        active = (np.abs(x - lo) <= _ACTIVE_TOL) | (np.abs(x - hi) <= _ACTIVE_TOL)
-        tangent = eye[:, active]
-        lower = np.tril(_matlab_round((poll + 1.0) * rng.random((n_var, n_var)) - 0.5), -1)
-        diag = poll * np.sign(rng.random(n_var) - 0.5)
-        diag[diag == 0] = poll  # probability zero; keeps the basis non-singular
-        basis = lower + np.diag(diag)
-        order = rng.permutation(n_var)
-        basis = basis[np.ix_(order, order)]
-        dirs = np.hstack([basis, tangent])
-        nb, nt = basis.shape[1], tangent.shape[1]
-        index = np.concatenate([np.arange(nb), np.arange(nb), nb + np.arange(nt),
-                                nb + np.arange(nt)])
-        sign = np.concatenate([np.ones(nb), -np.ones(nb), np.ones(nt), -np.ones(nt)])
-        perm = rng.permutation(len(index))
-        kids[c] = x
-        for k in range(len(index)):
-            trial = x + step_size * sign[k] * dirs[:, index[perm[k]]]
-            if np.all(trial >= lo) and np.all(trial <= hi):
-                kids[c] = trial
-                break
-    return kids
-
-
-def mutate_uniform(
-    X: NDArray[np.float64],
-    parents: NDArray[np.int64],
-    lo: NDArray[np.float64],
-    hi: NDArray[np.float64],
-    rate: float,
-    rng: np.random.Generator,
-) -> NDArray[np.float64]:
-    """MATLAB ``mutationuniform``: each gene redrawn in its bounds with probability ``rate``."""
-    kids = X[parents].copy()
-    for c in range(len(kids)):
-        hit = rng.random(X.shape[1]) < rate
-        kids[c, hit] = lo[hit] + (hi[hit] - lo[hit]) * rng.random(int(hit.sum()))
-    return kids
-
-
-#: gamultiobj mutation operators by name.
-MUTATIONS: dict[str, str] = {
-    "adaptfeasible": "mutationadaptfeasible: adaptive MADS-like step, stays feasible",
-    "uniform": "mutationuniform: per-gene redraw in the bounds with probability mutation_rate",
-}
-
-
-def _spread(
-    crowding: NDArray[np.float64], rank: NDArray[np.int64], F: NDArray[np.float64],
-    F_old: NDArray[np.float64],
-) -> float:
-    """MATLAB ``distanceAndSpread``: spread of front 1, drives the mutation step size."""
-    d = crowding[rank == 1]
-    d = d[np.isfinite(d)]
-    if d.size:
-        mean_d = float(d.mean())
-        sd_d = float(np.linalg.norm(d - mean_d) / math.sqrt(d.size))
-    else:
-        mean_d = sd_d = 0.0
-    ext_new = F[np.argmin(F, axis=0)]
-    ext_old = F_old[np.argmin(F_old, axis=0)]
-    # MATLAB lets inf - inf become NaN and then zeroes the sum; we skip the
-    # subtraction instead.
-    if np.isfinite(ext_new).all() and np.isfinite(ext_old).all():
-        ext = float(np.linalg.norm(ext_old - ext_new, axis=1).sum())
-    else:
-        ext = 0.0
-    if ext > 0 or sd_d > 0:
-        return (ext + sd_d) / (ext + F.shape[1] * mean_d)
-    return ext
 
 
 # ---------------------------------------------------------------------------

@@ -33,6 +33,7 @@ from matplotlib.colors import LinearSegmentedColormap, Normalize
 from numpy.typing import ArrayLike
 
 from fosp_utils._validate import check_real
+from fosp_utils.experiment import PAPER_CHIS
 
 __all__ = [
     "BOOK_RC",
@@ -91,10 +92,11 @@ def use_book_style() -> None:
 # chi colour scale
 # --------------------------------------------------------------------------
 
-#: The paper's nine predictor orders (Sec. 4).
-CHI_VALUES: tuple[float, ...] = (0.2, 0.4, 0.6, 0.8, 1.0, 1.2, 1.4, 1.6, 1.8)
+#: The paper's nine predictor orders: the package's one chi grid,
+#: :data:`fosp_utils.experiment.PAPER_CHIS`, under the name the figures use.
+CHI_VALUES: tuple[float, ...] = PAPER_CHIS
 #: Normalisation of the chi colour scale: 0.2 -> 0, 1.0 -> 0.5, 1.8 -> 1.
-CHI_NORM = Normalize(vmin=0.2, vmax=1.8)
+CHI_NORM = Normalize(vmin=min(CHI_VALUES), vmax=max(CHI_VALUES))
 #: Diverging scale with a black centre at chi = 1 (the integer-order predictor).
 CHI_CMAP = LinearSegmentedColormap.from_list(
     "fosp_chi", ["#08519c", "#6baed6", "#222222", "#fd8d3c", "#a50f15"], N=257

@@ -82,6 +82,8 @@ class SmithResponse(TimeResult):
         ``int |r - y| t dt`` over the horizon (s^2).
     energy : ndarray, shape (m,)
         ``int u^2 dt`` over the horizon (s).
+    r, d : ndarray, shape (N,)
+        Set point and input disturbance on ``t`` (the same for every design).
     """
 
     t: NDArray[np.float64]
@@ -89,6 +91,8 @@ class SmithResponse(TimeResult):
     u: NDArray[np.float64]
     itae: NDArray[np.float64]
     energy: NDArray[np.float64]
+    r: NDArray[np.float64] | None = None
+    d: NDArray[np.float64] | None = None
 
 
 def _delay_steps(name: str, delay: float, dt: float) -> int:
@@ -182,7 +186,8 @@ def simulate_smith(
     Z = _march(loop, _step_maps(loop, dt), scenario)
     y, u = _signals(loop, Z, scenario, kp, ki, n, mp, mm)
     itae, energy = _objectives(y, u, scenario)
-    return SmithResponse(scenario.time(), y, u, itae, energy)
+    t = scenario.time()
+    return SmithResponse(t, y, u, itae, energy, scenario.reference(t), scenario.disturbance(t))
 
 
 def _check_gains(kp: ArrayLike, ki: ArrayLike) -> tuple[NDArray, NDArray]:

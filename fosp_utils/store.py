@@ -144,6 +144,7 @@ SCHEMA_VERSION = 1
 RESULT_CODE: tuple[str, ...] = (
     "_validate.py", "models.py", "scenario.py", "invlap.py", "metrics.py", "stability.py",
     "simulate.py", "exact.py", "batch.py", "approx.py", "approx_sim.py", "moga.py",
+    "pareto.py", "ga_operators.py",
     "experiment.py", "objectives.py", "toy_problems.py",
 )
 #: A stored file larger than this is rejected unread (the paper's files are

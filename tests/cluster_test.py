@@ -35,8 +35,8 @@ def toy_jobs(**kw):
     return sweep.make_jobs((0.4, 1.2), 2, settings=SHORT, objective="toy", **kw)
 
 
-@pytest.fixture(scope="module")
-def shared_client():
+def _client():
+    """A client of a fresh 2-worker LocalCluster, closed with its cluster afterwards."""
     cluster = cluster_mod.start_local_cluster(2)
     client = distributed.Client(cluster, timeout=TIMEOUT)
     try:
@@ -45,19 +45,17 @@ def shared_client():
     finally:
         client.close()
         cluster.close()
+
+
+@pytest.fixture(scope="module")
+def shared_client():
+    yield from _client()
 
 
 @pytest.fixture
 def own_client():
-    """A fresh 2-worker LocalCluster for tests that kill or patch workers."""
-    cluster = cluster_mod.start_local_cluster(2)
-    client = distributed.Client(cluster, timeout=TIMEOUT)
-    try:
-        client.wait_for_workers(2, timeout=TIMEOUT)
-        yield client
-    finally:
-        client.close()
-        cluster.close()
+    """A cluster of its own, for tests that kill or patch workers."""
+    yield from _client()
 
 
 class PatchToy(distributed.WorkerPlugin):

@@ -13,6 +13,7 @@ import pytest
 from fosp_utils import Design, Plant, check_stability, closed_loop_frd, loop_frd, simulate
 from fosp_utils.approx_sim import simulate_approx
 from fosp_utils.baselines import half_rule, simulate_smith
+from fosp_utils.lti import TimeResult
 from fosp_utils.scenario import Scenario
 
 W = np.logspace(-6, 2, 4001)
@@ -124,6 +125,15 @@ def test_every_result_has_the_same_shape():
         assert tr.outputs.shape == (2, res.t.size) and tr.input_labels == ["r", "d"]
         assert np.array_equal(tr.inputs[1], SHORT.disturbance(res.t))
     batch = simulate_smith([0.3, 0.4], [0.01, 0.012], model=half_rule(Plant()), scenario=SHORT)
+    for res in (*results, batch):
+        assert isinstance(res, TimeResult)
+        for name in ("t", "y", "u", "r", "d", "itae", "energy"):
+            assert getattr(res, name) is not None, (type(res).__name__, name)
+        assert np.array_equal(res.r, SHORT.reference(res.t))
+        assert np.array_equal(res.d, SHORT.disturbance(res.t))
     tr = batch.to_time_response()
     assert tr.outputs.shape == (2, 2, batch.t.size) and tr.ntraces == 2
     assert np.array_equal(tr.outputs[0, 1], batch.y[1])
+    assert tr.input_labels == ["r", "d"] and tr.inputs.shape == (2, 2, batch.t.size)
+    assert np.array_equal(tr.inputs[1, 0], SHORT.disturbance(batch.t))
+    assert not isinstance(object(), TimeResult)
