@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import control
 import mpmath
 import numpy as np
 import pytest
@@ -318,7 +319,6 @@ def test_model_mismatch_against_brute_force_winding(design, plant):
 
 
 def test_margins_agree_with_python_control_for_a_rational_loop():
-    control = pytest.importorskip("control")
     kp, ki, plant = 0.7, 0.7 / 54, Plant(1.0, 20.0, 4.0)
     r = check_stability(kp, ki, 1.0, 4.0, plant)
     s = control.tf("s")
