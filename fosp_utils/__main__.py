@@ -26,11 +26,13 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from fosp_utils import cli_export, cli_identify
+from fosp_utils.experiment import MAX_SEED_INDEX, MAX_SEEDS
 
 __all__ = ["main", "build_parser", "COMMANDS", "LIMITS"]
 
-#: Upper bounds of the sweep's counts (documented in ``sweep --help``).
-LIMITS = {"seeds": 100_000, "first_seed": 10**9, "workers": 1024, "retries": 100,
+#: Upper bounds of the sweep's counts (documented in ``sweep --help``); the
+#: seed bounds are the job grid's own.
+LIMITS = {"seeds": MAX_SEEDS, "first_seed": MAX_SEED_INDEX, "workers": 1024, "retries": 100,
           "pop": 100_000, "gens": 100_000}
 
 

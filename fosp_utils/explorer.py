@@ -252,22 +252,13 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
         ``fosp-chi-boxes``.
     """
     from bokeh.layouts import column, row
-    from bokeh.models import (
-        CheckboxGroup,
-        ColumnDataSource,
-        CustomJS,
-        Div,
-        HoverTool,
-        Legend,
-        LegendItem,
-        NumeralTickFormatter,
-        Span,
-        TapTool,
-    )
+    from bokeh.models import CheckboxGroup, ColumnDataSource, CustomJS, Div, NumeralTickFormatter
     from bokeh.plotting import figure
 
     if not data.chis:
         raise ValueError("data holds no front")
+    # Bokeh numbers its models in creation order (see _deterministic_ids), so
+    # the steps below create them in a fixed order.
     fronts_plot = figure(width=width, height=380, name="fosp-fronts-plot",
                          x_axis_label="J1 = ITAE (s²)", y_axis_label="J2 = energy of u",
                          tools="pan,box_zoom,wheel_zoom,reset,save", toolbar_location="above",
@@ -276,12 +267,28 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
     resp = ColumnDataSource(data={"t": [], "y": [], "u": []}, name="fosp-response")
     shown = ColumnDataSource(data={"itae": [], "energy": []}, name="fosp-shown")
     info = Div(text="", width=width, name="fosp-info")
+    y_plot, u_plot, lines = _response_plots(data.scenario, resp, width)
+    fronts_plot.xaxis.formatter = NumeralTickFormatter(format="0,0")
+    fronts_plot.yaxis.formatter = NumeralTickFormatter(format="0,0")
+    renderers = _draw_fronts(fronts_plot, data, {"resp": resp, "lines": lines, "info": info,
+                                                 "shown": shown})
+    boxes = CheckboxGroup(labels=[chi_label(c) for c in data.chis], inline=True,
+                          active=list(range(len(data.chis))), name="fosp-chi-boxes")
+    boxes.js_on_change("active", CustomJS(args={"fronts": renderers}, code=_CHECKBOX_JS))
+    _show_first(data, initial, resp, shown, lines, info)
+    return column(row(Div(text="<b>show</b>"), boxes), fronts_plot, info, y_plot, u_plot)
+
+
+def _response_plots(sc: Scenario, resp, width: int):
+    """The y(t) and u(t) plots (shared time axis) and the two lines drawn from ``resp``."""
+    from bokeh.models import Span
+    from bokeh.plotting import figure
+
     y_plot = figure(width=width, height=230, y_axis_label="output y",
                     tools="xpan,xwheel_zoom,box_zoom,reset", toolbar_location="above")
     u_plot = figure(width=width, height=230, x_range=y_plot.x_range,
                     x_axis_label="t (s)", y_axis_label="controller output u",
                     tools="xpan,xwheel_zoom,box_zoom,reset", toolbar_location="above")
-    sc = data.scenario
     y_plot.step(x=[0.0, sc.t_r, sc.t_end], y=[0.0, sc.r, sc.r], mode="after",
                 line_color="#888888", line_dash="dashed", legend_label="set point r")
     for p in (y_plot, u_plot):
@@ -291,8 +298,12 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
     lines = [y_plot.line("t", "y", source=resp, line_width=1.8, legend_label="output y"),
              u_plot.line("t", "u", source=resp, line_width=1.5)]
     y_plot.legend.location = "top_left"
-    fronts_plot.xaxis.formatter = NumeralTickFormatter(format="0,0")
-    fronts_plot.yaxis.formatter = NumeralTickFormatter(format="0,0")
+    return y_plot, u_plot, lines
+
+
+def _draw_fronts(fronts_plot, data: FrontResponses, shared: dict) -> list:
+    """One scatter per front with its hover and tap callbacks, the ring, the legend."""
+    from bokeh.models import ColumnDataSource, CustomJS, HoverTool, Legend, LegendItem, TapTool
 
     renderers, items = [], []
     for chi in data.chis:
@@ -307,7 +318,7 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
                                 line_color=color, fill_alpha=0.75,
                                 selection_line_color="#000000", selection_line_width=2,
                                 nonselection_fill_alpha=0.75, nonselection_line_alpha=0.75)
-        args = {"src": src, "resp": resp, "lines": lines, "info": info, "shown": shown}
+        args = {"src": src, **shared}
         fronts_plot.add_tools(HoverTool(
             renderers=[r], callback=CustomJS(args=args, code=_HOVER_JS),
             tooltips=[("χ", "@chi{0.0}"), ("kp", "@kp{0.0000}"), ("ki", "@ki{0.0000} 1/s"),
@@ -321,15 +332,14 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
                                     line_color=color, fill_alpha=0.75)
         items.append(LegendItem(label=chi_label(chi), renderers=[proxy]))
     fronts_plot.add_tools(TapTool(renderers=renderers))
-    fronts_plot.scatter("itae", "energy", source=shown, size=16, fill_alpha=0,
+    fronts_plot.scatter("itae", "energy", source=shared["shown"], size=16, fill_alpha=0,
                         line_color="#000000", line_width=2)
     fronts_plot.add_layout(Legend(items=items), "right")
+    return renderers
 
-    boxes = CheckboxGroup(labels=[chi_label(c) for c in data.chis], inline=True,
-                          active=list(range(len(data.chis))), name="fosp-chi-boxes")
-    boxes.js_on_change("active", CustomJS(args={"fronts": renderers}, code=_CHECKBOX_JS))
 
-    # The page opens with one design drawn, so the response plots are never empty.
+def _show_first(data: FrontResponses, initial: float | None, resp, shown, lines, info) -> None:
+    """Draw one design when the page opens, so the response plots are never empty."""
     first = initial if initial in data.designs else data.chis[0]
     d0 = data.designs[first]
     resp.data = {"t": d0["t"][0], "y": d0["y"][0], "u": d0["u"][0]}  # type: ignore[index]
@@ -341,7 +351,6 @@ def build_explorer(data: FrontResponses, width: int = 660, initial: float | None
                  f"s<sup>-1</sup>, λ = {d0['lam'][0]:.4g} &nbsp;|&nbsp; "
                  f"ITAE J<sub>1</sub> = {d0['itae'][0]:,.0f} s², "
                  f"energy J<sub>2</sub> = {d0['energy'][0]:,.1f}")  # type: ignore[index]
-    return column(row(Div(text="<b>show</b>"), boxes), fronts_plot, info, y_plot, u_plot)
 
 
 @contextlib.contextmanager

@@ -219,69 +219,18 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
     >>> [round(v, 6) for v in (r.K, r.T, r.n, r.L)]
     [1.5, 20.0, 3.5, 5.0]
     """
-    t = _as_vector("t", t)
-    u = _as_vector("u", u)
-    y = _as_vector("y", y)
-    if not (t.size == u.size == y.size):
-        raise ValueError(f"t, u and y must have the same length, got {t.size}, {u.size}, {y.size}")
-    if t.size < MIN_ROWS:
-        raise ValueError(f"too few rows: {t.size} (need at least {MIN_ROWS})")
-    dtv = np.diff(t)
-    if np.any(dtv <= 0):
-        i = int(np.flatnonzero(dtv <= 0)[0]) + 1
-        raise ValueError(f"t must be strictly increasing; it is not at row {i} (t = {t[i]!r})")
+    t, u, y = _check_rows(t, u, y)
     j, A, A_se = _find_step(u)
     t0 = float(t[j])
-
-    # Moment-based starting values (module docstring).
-    y0_0 = float(np.mean(y[:j])) if j >= 1 else float(y[0])
-    tail = max(3, (t.size - j) // 10)
-    dy = float(np.mean(y[-tail:])) - y0_0
-    scale_y = max(float(np.ptp(y)), 1e-300)
-    tt = t[j:] - t0
-    if dy == 0.0:
-        raise ValueError("the fit did not converge: y shows no response to the step")
-    tau, var = _moments(tt, (y[j:] - y0_0) / dy)
-    tau = max(tau, 1e-3 * tt[-1])
-    K0 = dy / A
-    fracs = (0.0, 0.15, 0.3, 0.45) if delay else (0.0,)
-
     t_span = float(t[-1] - t0)
     lo = np.array([-np.inf, -np.inf, 1e-6 * t_span, _N_BOUNDS[0], 0.0])
     hi = np.array([np.inf, np.inf, 1e3 * t_span, _N_BOUNDS[1], t_span])
-
-    def unpack(p: NDArray) -> tuple[float, float, float, float, float]:
-        return (p[0], p[1], p[2], p[3], p[4] if delay else 0.0)
-
-    def residual(p: NDArray) -> NDArray:
-        y0, K, T, n, L = unpack(p)
-        return (step_response(t, K, T, n, L, t0, A, y0) - y) / scale_y
-
-    def jacobian(p: NDArray) -> NDArray:
-        y0, K, T, n, L = unpack(p)
-        x = np.maximum(t - t0 - L, 0.0) / T
-        P = scipy.special.gammainc(n, x)
-        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            dens = np.where(x > 0, np.exp((n - 1) * np.log(np.where(x > 0, x, 1.0)) - x
-                                          - scipy.special.gammaln(n)), 0.0)
-        h = 1e-6 * max(n, 1e-3)
-        dPdn = (scipy.special.gammainc(n + h, x) - scipy.special.gammainc(n - h, x)) / (2 * h)
-        cols = [np.ones_like(t), A * P, -K * A * dens * x / T, K * A * dPdn]
-        if delay:
-            cols.append(-K * A * dens / T)
-        return np.column_stack(cols) / scale_y
-
+    model = _StepModel(t, y, t0, A, delay)
     best = None
-    for f in fracs:
-        L0 = f * tau
-        n0 = float(np.clip((tau - L0) ** 2 / var, 0.3, 50.0))
-        T0 = float(max((tau - L0) / n0, 1e-3 * t_span))
-        m = 5 if delay else 4
-        # Moments of noise-dominated data can fall outside the box; start inside it.
-        p0 = np.clip(np.array([y0_0, K0, T0, n0, min(L0, 0.9 * t_span)][:m]),
-                     lo[:m] * (1 + 1e-9), hi[:m] * (1 - 1e-9))
+    for p0 in _starting_values(t, y, j, A, delay, lo, hi):
+        m = p0.size
         res = scipy.optimize.least_squares(
-            residual, p0, jac=jacobian, bounds=(lo[:m], hi[:m]), x_scale="jac",
+            model.residual, p0, jac=model.jacobian, bounds=(lo[:m], hi[:m]), x_scale="jac",
             max_nfev=max_nfev, xtol=1e-12, ftol=1e-12, gtol=1e-12, method="trf",
         )
         if res.status > 0 and np.isfinite(res.cost) and (best is None or res.cost < best.cost):
@@ -293,26 +242,14 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
     n_hat = float(p[3])
     if n_hat <= 1.001 * _N_BOUNDS[0] or n_hat >= 0.999 * _N_BOUNDS[1]:
         raise ValueError(f"the fit did not converge: the order n ran to its bound ({n_hat:.3g})")
-    J = jacobian(p) * scale_y
-    r = residual(p) * scale_y
-    dof = t.size - p.size
-    s2 = float(r @ r) / dof
-    jtj = J.T @ J
-    try:
-        cov = s2 * np.linalg.inv(jtj)
-    except np.linalg.LinAlgError:
-        cov = None
-    if cov is None or not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0) \
-            or np.linalg.cond(jtj) > 1e14:
-        raise ValueError("the fit did not converge: the parameters are not identifiable from "
-                         "these data (singular Jacobian; is there a response in y?)")
+    r, cov = _residual_and_covariance(model, p)
     se = np.sqrt(np.diag(cov))
     names = PARAMS[: p.size]
     corr = {}
     for a in range(1, p.size):
         for b in range(a + 1, p.size):
             corr[f"{names[a]},{names[b]}"] = float(cov[a, b] / (se[a] * se[b]))
-    y0, K, T, n, L = unpack(p)
+    y0, K, T, n, L = model.unpack(p)
     se[1] = math.hypot(se[1], K * A_se / A)
     if abs(K) < 2.0 * se[1]:
         raise ValueError(f"the fit did not converge: the gain K = {K:.3g} is not distinguishable "
@@ -324,3 +261,92 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
         rms=float(math.sqrt(float(r @ r) / t.size)), y0=float(y0), u_step=A, t0=t0,
         corr=corr, n_rows=int(t.size), nfev=int(best.nfev),
     )
+
+
+def _check_rows(t: ArrayLike, u: ArrayLike, y: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    t = _as_vector("t", t)
+    u = _as_vector("u", u)
+    y = _as_vector("y", y)
+    if not (t.size == u.size == y.size):
+        raise ValueError(f"t, u and y must have the same length, got {t.size}, {u.size}, {y.size}")
+    if t.size < MIN_ROWS:
+        raise ValueError(f"too few rows: {t.size} (need at least {MIN_ROWS})")
+    dtv = np.diff(t)
+    if np.any(dtv <= 0):
+        i = int(np.flatnonzero(dtv <= 0)[0]) + 1
+        raise ValueError(f"t must be strictly increasing; it is not at row {i} (t = {t[i]!r})")
+    return t, u, y
+
+
+def _starting_values(t: NDArray, y: NDArray, j: int, A: float, delay: bool,
+                     lo: NDArray, hi: NDArray) -> list[NDArray]:
+    """Moment-based starts ``(y0, K, T, n[, L])``, one per trial dead-time fraction."""
+    t0 = float(t[j])
+    y0_0 = float(np.mean(y[:j])) if j >= 1 else float(y[0])
+    tail = max(3, (t.size - j) // 10)
+    dy = float(np.mean(y[-tail:])) - y0_0
+    tt = t[j:] - t0
+    if dy == 0.0:
+        raise ValueError("the fit did not converge: y shows no response to the step")
+    tau, var = _moments(tt, (y[j:] - y0_0) / dy)
+    tau = max(tau, 1e-3 * tt[-1])
+    K0 = dy / A
+    t_span = float(t[-1] - t0)
+    m = 5 if delay else 4
+    starts = []
+    for f in (0.0, 0.15, 0.3, 0.45) if delay else (0.0,):
+        L0 = f * tau
+        n0 = float(np.clip((tau - L0) ** 2 / var, 0.3, 50.0))
+        T0 = float(max((tau - L0) / n0, 1e-3 * t_span))
+        # Moments of noise-dominated data can fall outside the box; start inside it.
+        starts.append(np.clip(np.array([y0_0, K0, T0, n0, min(L0, 0.9 * t_span)][:m]),
+                              lo[:m] * (1 + 1e-9), hi[:m] * (1 - 1e-9)))
+    return starts
+
+
+class _StepModel:
+    """Scaled residual of the gamma-law step response and its analytic Jacobian."""
+
+    def __init__(self, t: NDArray, y: NDArray, t0: float, A: float, delay: bool) -> None:
+        self.t, self.y, self.t0, self.A, self.delay = t, y, t0, A, delay
+        self.scale_y = max(float(np.ptp(y)), 1e-300)
+
+    def unpack(self, p: NDArray) -> tuple[float, float, float, float, float]:
+        return (p[0], p[1], p[2], p[3], p[4] if self.delay else 0.0)
+
+    def residual(self, p: NDArray) -> NDArray:
+        y0, K, T, n, L = self.unpack(p)
+        return (step_response(self.t, K, T, n, L, self.t0, self.A, y0) - self.y) / self.scale_y
+
+    def jacobian(self, p: NDArray) -> NDArray:
+        y0, K, T, n, L = self.unpack(p)
+        t, A = self.t, self.A
+        x = np.maximum(t - self.t0 - L, 0.0) / T
+        P = scipy.special.gammainc(n, x)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            dens = np.where(x > 0, np.exp((n - 1) * np.log(np.where(x > 0, x, 1.0)) - x
+                                          - scipy.special.gammaln(n)), 0.0)
+        h = 1e-6 * max(n, 1e-3)
+        dPdn = (scipy.special.gammainc(n + h, x) - scipy.special.gammainc(n - h, x)) / (2 * h)
+        cols = [np.ones_like(t), A * P, -K * A * dens * x / T, K * A * dPdn]
+        if self.delay:
+            cols.append(-K * A * dens / T)
+        return np.column_stack(cols) / self.scale_y
+
+
+def _residual_and_covariance(model: _StepModel, p: NDArray) -> tuple[NDArray, NDArray]:
+    """Unscaled residual at ``p`` and the parameters' covariance ``s^2 (J^T J)^-1``."""
+    J = model.jacobian(p) * model.scale_y
+    r = model.residual(p) * model.scale_y
+    dof = model.t.size - p.size
+    s2 = float(r @ r) / dof
+    jtj = J.T @ J
+    try:
+        cov = s2 * np.linalg.inv(jtj)
+    except np.linalg.LinAlgError:
+        cov = None
+    if cov is None or not np.all(np.isfinite(cov)) or np.any(np.diag(cov) < 0) \
+            or np.linalg.cond(jtj) > 1e14:
+        raise ValueError("the fit did not converge: the parameters are not identifiable from "
+                         "these data (singular Jacobian; is there a response in y?)")
+    return r, cov
