@@ -43,6 +43,13 @@ def band(s: ApproxSettings, method: str, n: int = 60) -> np.ndarray:
     return np.logspace(np.log10(s.wb * k), np.log10(s.wh / k), n)
 
 
+def assert_in_band(sys: control.StateSpace, exact, s: ApproxSettings) -> None:
+    """Log-response error of ``sys`` against ``exact(w)`` inside the band, within tolerance."""
+    w = band(s, s.method)
+    err = np.log(freq(sys, w) / exact(w))
+    assert np.max(np.abs(err)) < LOG_TOL[s.method]
+
+
 def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
     return control.step_response(sys, T=t).outputs
 
@@ -52,10 +59,7 @@ def step(sys: control.StateSpace, t: np.ndarray) -> np.ndarray:
 def test_fopi_frequency_response_in_band(method, lam):
     s = ApproxSettings(method=method)
     kp, ki = 2.0, 0.1
-    w = band(s, method)
-    exact = (kp + ki / (1j * w)) ** lam
-    err = np.log(freq(approx_fopi(kp, ki, lam, s), w) / exact)
-    assert np.max(np.abs(err)) < LOG_TOL[method]
+    assert_in_band(approx_fopi(kp, ki, lam, s), lambda w: (kp + ki / (1j * w)) ** lam, s)
 
 
 @pytest.mark.parametrize("method", ALL_METHODS)
@@ -63,10 +67,7 @@ def test_fopi_frequency_response_in_band(method, lam):
 def test_lag_frequency_response_in_band(method, order):
     s = ApproxSettings(method=method)
     T, K = 20.0, 1.5
-    w = band(s, method)
-    exact = K / (1.0 + 1j * w * T) ** order
-    err = np.log(freq(approx_lag(T, order, K, s), w) / exact)
-    assert np.max(np.abs(err)) < LOG_TOL[method]
+    assert_in_band(approx_lag(T, order, K, s), lambda w: K / (1.0 + 1j * w * T) ** order, s)
 
 
 @given(
