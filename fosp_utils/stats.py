@@ -78,7 +78,7 @@ class RunFront(NamedTuple):
 
 
 def fronts_from_results(docs: Iterable[Mapping], which: str = "front") -> list[RunFront]:
-    """Fronts of result documents read by :func:`fosp_utils.sweep.read_result`.
+    """Fronts of result documents read by :func:`fosp_utils.store.read_result`.
 
     Parameters
     ----------
