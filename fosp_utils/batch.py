@@ -19,7 +19,7 @@ from fosp_utils.metrics import step_metrics
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import METHODS, Evaluation, evaluate
-from fosp_utils.stability import check_stability
+from fosp_utils.stability import check_stability_batch
 
 __all__ = ["evaluate_batch", "as_designs"]
 
@@ -110,7 +110,7 @@ def evaluate_batch(
         return [evaluate(d, plant=plant, model=model, method=method, scenario=scenario,
                          settings=settings, approx_settings=approx_settings) for d in ds]
     settings = ExactSettings() if settings is None else settings
-    stab = [check_stability(d.kp, d.ki, d.lam, d.chi, plant, model) for d in ds]
+    stab = check_stability_batch(ds, plant, model)
     stable = [i for i, st in enumerate(stab) if st.stable]
     results = exact_batch([ds[i] for i in stable], plant, model, scenario, settings, chunk)
     out = [Evaluation(np.inf, np.inf, False, None, stability=st, deviation_energy=np.inf)

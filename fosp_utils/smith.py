@@ -63,6 +63,7 @@ from fosp_utils.lti import TimeResult
 from fosp_utils.models import Plant
 from fosp_utils.pi_tuning import FOPDT
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
+from fosp_utils.stability import unwrap_phase
 
 __all__ = ["SmithResponse", "simulate_smith", "smith_stability", "smith_objective"]
 
@@ -351,31 +352,32 @@ def _objectives(y: NDArray, u: NDArray, scenario: Scenario) -> tuple[NDArray, ND
     return itae, energy
 
 
-def _winding_rhp_zeros(delta: Callable[[NDArray], NDArray], w: NDArray[np.float64]) -> float:
-    ph = np.unwrap(np.angle(delta(1j * w)))
-    # Delta ~ ki K / s near 0: on the small quarter circle its phase turns from
-    # arg(K) (0, or pi for K < 0) to arg(K) - pi/2. Only the change counts, so
-    # anchoring the axis phase at -pi/2 holds for either sign of K. At the top
-    # of the band Delta -> 1; see fosp_utils.stability for the formula.
-    ph = ph - (ph[0] - (-np.pi / 2))
-    return float((np.angle(delta(1j * w[-1:]))[0] - ph[-1]) / np.pi)
-
-
 def smith_stability(
     kp: float, ki: float, plant: Plant | None = None, model: FOPDT | None = None,
-    *, points: int = 40000,
 ) -> tuple[bool, int]:
     """Closed-loop stability of PI (+ classical Smith predictor) on ``K/(Ts+1)**n``.
 
     Counts the right-half-plane zeros of
-    ``Delta(s) = 1 + C(s) (G(s) + Gm0(s) (1 - e^{-theta s}))`` by the argument
-    principle, for either sign of the plant gain ``K`` (with ``K < 0`` and
-    positive PI gains the feedback is positive, so the loop is unstable).
-    The phase of ``Delta(i omega)`` is unwrapped on a grid that is
-    logarithmic below the loop's corner frequencies and uniform above (at
-    least 60 points per period ``2 pi / theta`` of the delay term), up to a
-    frequency where ``|Delta - 1| <= 0.1``. ``Delta`` is a retarded
+    ``Delta(s) = 1 + C(s) H(s)``, ``C = kp + ki/s``,
+    ``H = G + Gm0 (1 - e^{-theta s})``, by the argument principle, for either
+    sign of the plant gain ``K`` (with ``K < 0`` and positive PI gains the
+    feedback is positive, so the loop is unstable). ``Delta`` is a retarded
     quasi-polynomial ratio, so it has finitely many zeros in ``Re s > 0``.
+
+    The phase of ``Delta(i omega)`` is unwrapped by
+    :func:`fosp_utils.stability.unwrap_phase` (adaptive bisection driven by
+    the closed-form phase rate) on a band ``[eps, Omega]`` whose ends are set
+    by bounds that hold on the whole closed right half plane, with
+    ``|T s + 1| >= T |s|``, ``|T s + 1| >= 1`` and ``|e^{-theta s}| <= 1``:
+
+    * beyond ``Omega``: ``|C H| <= (kp + ki/|s|) (|K| (T|s|)**-n
+      + 2 |Km| / (tau |s|)) <= 0.1``, so ``Delta`` has no zero there and its
+      phase on the big arc ends at the principal ``Arg Delta(i Omega)``;
+    * below ``eps``: ``|s Delta / (ki K) - 1| <= 1/4``, bounded with
+      ``|H/K - 1| <= mu |s|``, ``mu = n T + |Km| theta / |K|``, so
+      ``Delta = (ki K / s)(1 + eta)`` with ``|eta| <= 1/4``: no zero, and
+      the small quarter circle turns the phase by ``arg(ki K) - arg
+      Delta(i eps)`` on the branch within ``asin(1/4)`` of ``arg(ki K) - pi/2``.
 
     Parameters
     ----------
@@ -385,40 +387,66 @@ def smith_stability(
         Default ``1/(20 s + 1)**4`` (any real order is allowed here).
     model : FOPDT or None
         Predictor model; ``None`` means no predictor.
-    points : int
-        Points of the uniform part of the grid.
 
     Returns
     -------
     (stable, rhp_zeros) : (bool, int)
+
+    Raises
+    ------
+    RuntimeError
+        If the phase unwrapping does not converge (a zero on the axis).
     """
     plant = Plant() if plant is None else plant
     kp = check_positive("kp", kp)
     ki = check_positive("ki", ki)
+    K, T, n = plant.K, plant.T, plant.n
 
-    def delta(s: NDArray) -> NDArray:
-        c = kp + ki / s
-        g = plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
+    def fun(s: NDArray) -> tuple[NDArray, NDArray]:
+        # Delta and s Delta'/Delta in closed form
+        c, s_dc = kp + ki / s, -ki / s
+        ts = T * s
+        g = K * np.exp(-n * np.log1p(ts))
+        s_dg = -n * ts / (1.0 + ts) * g
         if model is None:
-            return 1.0 + c * g
-        g0 = model.K / (model.tau * s + 1.0)
-        return 1.0 + c * (g + g0 * -np.expm1(-model.theta * s))
+            h, s_dh = g, s_dg
+        else:
+            g0 = model.K / (model.tau * s + 1.0)
+            e = np.exp(-model.theta * s)
+            h = g + g0 * -np.expm1(-model.theta * s)
+            s_dh = s_dg - model.tau * s / (model.tau * s + 1.0) * g0 * (1.0 - e) \
+                + g0 * model.theta * s * e
+        delta = 1.0 + c * h
+        return delta, (s_dc * h + c * s_dh) / delta
 
-    # |C| |G + G3| <= (kp + ki/w) (|K| (Tw)^-n + 2 |Km| / (tau w)) <= 0.1 decides the top.
-    km = 0.0 if model is None else abs(model.K) * 2.0 / model.tau
-    top = 1.0
-    while (kp + ki / top) * (abs(plant.K) * (plant.T * top) ** -plant.n + km / top) > 0.1:
+    km = 0.0 if model is None else abs(model.K)
+    top = 1.0 / T
+    while (kp + ki / top) * (abs(K) * (T * top) ** -n
+                             + (2.0 * km / (model.tau * top) if model else 0.0)) > 0.1:
         top *= 2.0
-    corner = min(ki / kp, 1.0 / plant.T, 1.0 / model.tau if model is not None else np.inf)
-    low = np.logspace(np.log10(corner) - 6, np.log10(corner) - 1, 400)
-    per_period = 60 * top * (model.theta if model is not None else 0.0) / (2 * np.pi)
-    lin = np.linspace(low[-1], top, int(max(points, per_period)))
-    w = np.concatenate([low[:-1], lin])
-    z = _winding_rhp_zeros(delta, w)
+    mu = n * T + (km * model.theta / abs(K) if model else 0.0)
+    eps = min(ki / kp, 1.0 / T) if model is None else min(ki / kp, 1.0 / T, 1.0 / model.tau)
+
+    def eta(r: float) -> float:
+        return kp / ki * r * (1.0 + mu * r) + mu * r + r / (ki * abs(K))
+
+    while eta(eps) > 0.25:
+        eps /= 2.0
+    r = unwrap_phase(fun, eps, max(top, 10.0 * eps))
+    if not r.converged:
+        raise RuntimeError("the phase of Delta(i omega) does not converge: a zero on the axis")
+    arg_c = 0.0 if K > 0 else np.pi
+    centre = arg_c - np.pi / 2
+    a_eps = centre + float(_wrap_angle(r.phase[0] - centre))
+    z = (float(np.angle(r.delta[-1])) - (a_eps + r.phase[-1] - r.phase[0]) + arg_c) / np.pi
     zi = int(round(z))
-    if abs(z - zi) > 0.05:
-        raise RuntimeError(f"winding {z:.3f} is not near an integer; refine the grid")
+    if abs(z - zi) > 1e-6:
+        raise RuntimeError(f"winding {z:.3f} is not near an integer")
     return zi == 0, zi
+
+
+def _wrap_angle(a: float) -> float:
+    return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def smith_objective(

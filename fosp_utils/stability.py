@@ -149,6 +149,7 @@ References
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -157,7 +158,14 @@ from numpy.typing import NDArray
 from fosp_utils._validate import check_positive, check_real
 from fosp_utils.models import Design, Plant
 
-__all__ = ["StabilityResult", "check_stability", "lag_terms"]
+__all__ = [
+    "PhaseSamples",
+    "StabilityResult",
+    "check_stability",
+    "check_stability_batch",
+    "lag_terms",
+    "unwrap_phase",
+]
 
 _LN10 = math.log(10.0)
 #: candidate radii, log10, for eps and Omega (0.1-decade grid)
@@ -252,31 +260,18 @@ def lag_terms(plant: Plant, model: Plant, chi: float) -> list[tuple[float, float
 
 
 class _Loop:
-    """Vectorised ``L`` and ``d log Delta / d x`` on ``s = i exp(x)``."""
+    """Vectorised ``L`` and ``d log Delta / d x`` on ``s = i exp(x)``, for one design.
+
+    A batch of one of :class:`_BatchLoop`, so that one design and a population
+    share one code path (and their results agree bit for bit).
+    """
 
     def __init__(self, kp: float, ki: float, lam: float, terms: list) -> None:
-        self.kp, self.ki, self.lam = kp, ki, lam
-        self.c = np.array([t[0] for t in terms])[:, None]
-        self.tau = np.array([t[1] for t in terms])[:, None]
-        self.p = np.array([t[2] for t in terms])[:, None]
+        self._batch = _BatchLoop(np.array([kp]), np.array([ki]), np.array([lam]), [terms])
 
     def __call__(self, x: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        s = 1j * np.exp(x)
-        q = self.ki + self.kp * s
-        gc = np.exp(self.lam * np.log(self.kp + self.ki / s))
-        ts = self.tau * s
-        # log1p keeps |H(s) - K| accurate at tiny |s|, where the sector test
-        # and the phase near the indentation depend on it
-        terms = self.c * np.exp(-self.p * np.log1p(ts))
-        h = terms.sum(axis=0)
-        # s H'(s)
-        sh1 = (-self.p * ts / (1.0 + ts) * terms).sum(axis=0)
-        L = gc * h
-        # s Gc'/Gc = -lam ki / (kp s + ki)
-        s_dlog_gc = -self.lam * self.ki / q
-        # d log(Delta) / d ln(omega) = s Delta'/Delta: imag is the phase rate,
-        # real the log-magnitude slope
-        return L, gc * (sh1 + h * s_dlog_gc) / (1.0 + L)
+        x = np.asarray(x, dtype=float)
+        return self._batch(x, np.zeros(x.shape, dtype=int))
 
 
 def _natural_band(kp: float, ki: float, terms: list) -> tuple[float, float]:
@@ -470,44 +465,6 @@ def _check_options(marginal_tol, points_per_decade, max_step, agree_tol, max_ref
                     int(max_refine), bool(refine_margins))
 
 
-def _sample_phase(loop: _Loop, x0: float, x1: float, opt: _Options) -> tuple:
-    """Log-spaced samples of ``Delta(i omega)`` on ``[x0, x1]``, bisected until the
-    phase is unambiguous (module docstring, "Phase unwrapping").
-
-    Returns ``(x, L, dlog, rate, n_eval, converged)``.
-    """
-    h0 = _LN10 / opt.points_per_decade
-    x = np.linspace(x0, x1, max(9, math.ceil((x1 - x0) / h0) + 1))
-    L, dlog = loop(x)
-    rate = dlog.imag
-    n_eval = x.size
-    converged = False
-    for _ in range(opt.max_refine):
-        D = 1.0 + L
-        obs = np.angle(D[1:] * np.conj(D[:-1]))
-        h = np.diff(x)
-        pred = 0.5 * h * (rate[1:] + rate[:-1])
-        bad = (np.maximum(np.abs(rate[1:]), np.abs(rate[:-1])) * h > opt.max_step) | (
-            np.abs(_wrap(obs - pred)) > opt.agree_tol
-        )
-        # intervals at the float resolution of ln(omega) cannot be bisected:
-        # they stay unresolved (an axis zero), and converged stays False
-        resolvable = h > 1e-13 * np.maximum(1.0, np.abs(x[:-1]))
-        if not (bad & resolvable).any():
-            converged = not bad.any()
-            break
-        bad &= resolvable
-        idx = np.nonzero(bad)[0]
-        xm = 0.5 * (x[idx] + x[idx + 1])
-        Lm, dm = loop(xm)
-        n_eval += xm.size
-        x = np.insert(x, idx + 1, xm)
-        L = np.insert(L, idx + 1, Lm)
-        rate = np.insert(rate, idx + 1, dm.imag)
-        dlog = np.insert(dlog, idx + 1, dm)
-    return x, L, dlog, rate, n_eval, converged
-
-
 def _winding(x: NDArray, L: NDArray, rate: NDArray, K: float, lam: float,
              eps_mag: bool, omega_mag: bool) -> tuple[float, bool]:
     """Zero count before rounding, and whether both end checks held."""
@@ -594,8 +551,7 @@ def check_stability(
 
     Examples
     --------
-    >>> from fosp_utils._validate import check_positive, check_real
-from fosp_utils.models import Design, Plant
+    >>> from fosp_utils.models import Design, Plant
     >>> r = check_stability(Design(5.0, 0.5, 1.9, 1.9), Plant(1.0, 20.0, 4.0))
     >>> r.stable, r.rhp_zeros
     (False, 2)
@@ -603,79 +559,17 @@ from fosp_utils.models import Design, Plant
     True
     """
     d, plant, model = _parse_design(args, plant, model)
-    opt = _check_options(marginal_tol, points_per_decade, max_step, agree_tol, max_refine,
-                         refine_margins)
-    kp, ki, lam, chi = d.kp, d.ki, d.lam, d.chi
-    terms = lag_terms(plant, model, chi)
-    K = plant.K
-    omega, omega_mag, tail_hi = _choose_omega(kp, ki, lam, terms)
-    eps, eps_mag, tail_lo = _choose_eps(kp, ki, lam, terms, K)
-    eps = min(eps, omega / 10.0)  # any smaller eps is valid too
-    loop = _Loop(kp, ki, lam, terms)
-    x, L, dlog, rate, n_eval, converged = _sample_phase(loop, math.log(eps), math.log(omega), opt)
-    winding, end_ok = _winding(x, L, rate, K, lam, eps_mag, omega_mag)
-    rhp = int(round(winding))
-    converged = converged and end_ok and abs(winding - rhp) < 1e-6
-
-    pm, wgc, gm, wpc, d_min, w_min = _refine_features(
-        loop, x, L, dlog, iters=3 if opt.refine_margins else 0
-    )
-    min_abs = float(min(d_min, tail_lo, tail_hi))
-    marginal = min_abs <= opt.marginal_tol
-    return StabilityResult(
-        stable=bool(rhp == 0 and not marginal and converged),
-        rhp_zeros=rhp,
-        min_abs_delta=min_abs,
-        omega_min_delta=w_min,
-        phase_margin_deg=pm,
-        omega_gc=wgc,
-        gain_margin=gm,
-        omega_pc=wpc,
-        marginal=bool(marginal),
-        converged=bool(converged),
-        winding=float(winding),
-        eps=eps,
-        omega_max=omega,
-        n_eval=int(n_eval),
-    )
+    return check_stability_batch(
+        [d], plant, model, marginal_tol=marginal_tol, points_per_decade=points_per_decade,
+        max_step=max_step, agree_tol=agree_tol, max_refine=max_refine,
+        refine_margins=refine_margins,
+    )[0]
 
 
 def _features(L: NDArray, dlog: NDArray) -> NDArray:
     """Rows whose sign changes mark gain crossovers, axis crossings and minima of ``|Delta|``."""
     with np.errstate(divide="ignore"):
         return np.stack([np.log(np.abs(L)), L.imag / np.abs(L), dlog.real])
-
-
-def _refine_features(
-    loop: _Loop, x: NDArray, L: NDArray, dlog: NDArray, iters: int = 3
-) -> tuple[float, float, float, float, float, float]:
-    """Margins and the closest approach, all crossings refined in one batch.
-
-    Returns ``(pm_deg, omega_gc, gm, omega_pc, min_abs_delta, omega_min)``.
-    The margins follow python-control's rules for several crossings.
-    """
-    f = _features(L, dlog)
-    up = f[:, 1:] > 0
-    change = up != (f[:, :-1] > 0)
-    change[1] &= (L.real[:-1] < 0) | (L.real[1:] < 0)  # the negative real axis only
-    change[2] &= up[2]  # minima: slope from - to +
-    row, k = np.nonzero(change)
-    absd = np.abs(1.0 + L)
-    best = int(np.argmin(absd))
-    d_min, w_min = float(absd[best]), float(np.exp(x[best]))
-    if k.size == 0 or iters == 0:
-        # unrefined: the sample nearest each crossing
-        near = np.abs(f[row, k]) <= np.abs(f[row, k + 1])
-        kk = np.where(near, k, k + 1)
-        return _select(row, x[kk], L[kk], d_min, w_min)
-    pick = np.arange(k.size)
-
-    def fun(v: NDArray) -> NDArray:
-        return _features(*loop(v))[row, pick]
-
-    xr = _refine_roots(fun, x[k], x[k + 1], f[row, k], f[row, k + 1], iters)
-    Lr, _ = loop(xr)
-    return _select(row, xr, Lr, d_min, w_min)
 
 
 def _select(
@@ -701,3 +595,345 @@ def _select(
         if dr[j] < d_min:
             d_min, w_min = float(dr[j]), float(np.exp(xr[m][j]))
     return pm, wgc, gm, wpc, d_min, w_min
+
+
+# --------------------------------------------------------------------------- batch
+
+
+class _BatchLoop:
+    """``L`` and ``d log Delta / d x`` on ``s = i exp(x)``, many designs at once.
+
+    Sample ``j`` belongs to design ``seg[j]``. Every operation is elementwise,
+    so a sample's value does not depend on the other samples or designs. The
+    designs' lag terms are padded to a common count with zero terms
+    ``0 (s + 1)**-1``, which add exact zeros at the end of each sum.
+    """
+
+    def __init__(self, kp: NDArray, ki: NDArray, lam: NDArray, terms: list[list]) -> None:
+        self.kp, self.ki, self.lam = kp, ki, lam
+        nt = max(len(t) for t in terms)
+        pad = [list(t) + [(0.0, 1.0, 1.0)] * (nt - len(t)) for t in terms]
+        self.c = np.array([[t[i][0] for t in pad] for i in range(nt)])
+        self.tau = np.array([[t[i][1] for t in pad] for i in range(nt)])
+        self.p = np.array([[t[i][2] for t in pad] for i in range(nt)])
+
+    def __call__(self, x: NDArray[np.float64], seg: NDArray) -> tuple[NDArray, NDArray]:
+        kp, ki, lam = self.kp[seg], self.ki[seg], self.lam[seg]
+        c, tau, p = self.c[:, seg], self.tau[:, seg], self.p[:, seg]
+        s = 1j * np.exp(x)
+        q = ki + kp * s
+        gc = np.exp(lam * np.log(kp + ki / s))
+        ts = tau * s
+        terms = c * np.exp(-p * np.log1p(ts))
+        h = terms.sum(axis=0)
+        sh1 = (-p * ts / (1.0 + ts) * terms).sum(axis=0)
+        L = gc * h
+        s_dlog_gc = -lam * ki / q
+        # Named, not a temporary: numpy reuses a large temporary right operand
+        # in place with the operands swapped, and its complex product (fused
+        # multiply-add) is not bitwise commutative, so results would depend on
+        # the batch size.
+        num = sh1 + h * s_dlog_gc
+        return L, gc * num / (1.0 + L)
+
+
+def _starts(seg: NDArray, m: int) -> NDArray:
+    """Start index of each design's run in a ``seg`` array sorted by design (length m + 1)."""
+    return np.searchsorted(seg, np.arange(m + 1))
+
+
+def _sample_phase_batch(loop: _BatchLoop, x0: NDArray, x1: NDArray, opt: _Options) -> tuple:
+    """Log-spaced samples of ``Delta(i omega)`` on ``[x0, x1]`` of every design, bisected
+    until the phase is unambiguous (module docstring, "Phase unwrapping").
+
+    A design whose intervals all pass (or cannot be bisected) gets no new
+    samples, so its samples, its number of rounds and its verdict do not
+    depend on the other designs.
+
+    Returns ``(x, seg, L, dlog, rate, n_eval, converged)``, the first five
+    concatenated design by design.
+    """
+    m = x0.size
+    h0 = _LN10 / opt.points_per_decade
+    xs = [np.linspace(a, b, max(9, math.ceil((b - a) / h0) + 1))
+          for a, b in zip(x0.tolist(), x1.tolist(), strict=True)]
+    n_eval = np.array([v.size for v in xs])
+    x = np.concatenate(xs)
+    seg = np.repeat(np.arange(m), n_eval)
+    L, dlog = loop(x, seg)
+    rate = dlog.imag
+    active = np.ones(m, dtype=bool)
+    converged = np.zeros(m, dtype=bool)
+    for _ in range(opt.max_refine):
+        D = 1.0 + L
+        conj = np.conj(D[:-1])  # named: see _BatchLoop
+        obs = np.angle(D[1:] * conj)
+        h = np.diff(x)
+        pred = 0.5 * h * (rate[1:] + rate[:-1])
+        bad = (np.maximum(np.abs(rate[1:]), np.abs(rate[:-1])) * h > opt.max_step) | (
+            np.abs(_wrap(obs - pred)) > opt.agree_tol
+        )
+        bad &= seg[1:] == seg[:-1]  # not the gap between two designs
+        resolvable = h > 1e-13 * np.maximum(1.0, np.abs(x[:-1]))
+        split = bad & resolvable
+        has_bad = np.zeros(m, dtype=bool)
+        has_bad[seg[:-1][bad]] = True
+        has_split = np.zeros(m, dtype=bool)
+        has_split[seg[:-1][split]] = True
+        done = active & ~has_split
+        converged[done] = ~has_bad[done]
+        active &= has_split
+        if not active.any():
+            break
+        idx = np.nonzero(split)[0]
+        xm = 0.5 * (x[idx] + x[idx + 1])
+        sm = seg[idx]
+        Lm, dm = loop(xm, sm)
+        n_eval += np.bincount(sm, minlength=m)
+        x = np.insert(x, idx + 1, xm)
+        seg = np.insert(seg, idx + 1, sm)
+        L = np.insert(L, idx + 1, Lm)
+        rate = np.insert(rate, idx + 1, dm.imag)
+        dlog = np.insert(dlog, idx + 1, dm)
+    return x, seg, L, dlog, rate, n_eval, converged
+
+
+def _refine_features_batch(
+    loop: _BatchLoop, x: NDArray, seg: NDArray, L: NDArray, dlog: NDArray, m: int, iters: int
+) -> list[tuple[float, float, float, float, float, float]]:
+    """Margins and the closest approach of every design, all crossings refined in one batch.
+
+    Returns one ``(pm_deg, omega_gc, gm, omega_pc, min_abs_delta, omega_min)``
+    per design. The margins follow python-control's rules for several crossings.
+    """
+    f = _features(L, dlog)
+    up = f[:, 1:] > 0
+    change = up != (f[:, :-1] > 0)
+    change[1] &= (L.real[:-1] < 0) | (L.real[1:] < 0)
+    change[2] &= up[2]
+    change &= seg[1:] == seg[:-1]
+    row, k = np.nonzero(change)
+    sk = seg[k]
+    if iters == 0 or k.size == 0:
+        near = np.abs(f[row, k]) <= np.abs(f[row, k + 1])
+        kk = np.where(near, k, k + 1)
+        xr, Lr = x[kk], L[kk]
+    else:
+        pick = np.arange(k.size)
+
+        def fun(v: NDArray) -> NDArray:
+            return _features(*loop(v, sk))[row, pick]
+
+        xr = _refine_roots(fun, x[k], x[k + 1], f[row, k], f[row, k + 1], iters)
+        Lr, _ = loop(xr, sk)
+    # group the crossings by design, keeping their order within a design
+    order = np.argsort(sk, kind="stable")
+    row, xr, Lr, sk = row[order], xr[order], Lr[order], sk[order]
+    cb = _starts(sk, m)
+    cs = _starts(seg, m)
+    absd = np.abs(1.0 + L)
+    out = []
+    for j in range(m):
+        a, b = cs[j], cs[j + 1]
+        best = int(np.argmin(absd[a:b]))
+        d_min, w_min = float(absd[a + best]), float(np.exp(x[a + best]))
+        p, q = cb[j], cb[j + 1]
+        out.append(_select(row[p:q], xr[p:q], Lr[p:q], d_min, w_min))
+    return out
+
+
+def check_stability_batch(
+    designs: Sequence[Design],
+    plant: Plant,
+    model: Plant | None = None,
+    *,
+    marginal_tol: float = 1e-6,
+    points_per_decade: float = 4.0,
+    max_step: float = 0.5,
+    agree_tol: float = 0.1,
+    max_refine: int = 40,
+    refine_margins: bool = True,
+) -> list[StabilityResult]:
+    """:func:`check_stability` of many designs on one plant and model, in order.
+
+    The designs' frequency samples are bisected together, and their
+    crossings refined together, so the cost of numpy's per-call overhead is
+    shared by the population. Each result equals ``check_stability(design,
+    plant, model, ...)`` bit for bit: the batched arithmetic is elementwise,
+    and every reduction runs over one design's samples.
+
+    Parameters
+    ----------
+    designs : sequence of Design
+        The designs; each ``chi`` must lie in ``(0, model.n]``.
+    plant, model, marginal_tol, points_per_decade, max_step, agree_tol, max_refine, refine_margins
+        As in :func:`check_stability`.
+
+    Returns
+    -------
+    list of StabilityResult
+
+    Raises
+    ------
+    ValueError
+        Bad input; for a design, naming its index and the parameter.
+
+    Examples
+    --------
+    >>> rs = check_stability_batch([Design(5.0, 0.5, 1.9, 1.9),
+    ...                             Design(0.7, 0.7 / 54, 1.0, 1.0)], Plant(1.0, 20.0, 4.0))
+    >>> [(r.stable, r.rhp_zeros) for r in rs]
+    [(False, 2), (True, 0)]
+    """
+    if not isinstance(plant, Plant):
+        raise ValueError(f"plant must be a fosp_utils.models.Plant, got {type(plant).__name__}")
+    if model is not None and not isinstance(model, Plant):
+        raise ValueError(f"model must be a Plant or None, got {type(model).__name__}")
+    model = plant if model is None else model
+    opt = _check_options(marginal_tol, points_per_decade, max_step, agree_tol, max_refine,
+                         refine_margins)
+    for i, d in enumerate(designs):
+        if not isinstance(d, Design):
+            raise ValueError(f"designs[{i}] must be a fosp_utils.models.Design, "
+                             f"got {type(d).__name__}")
+        try:
+            d.check_chi(model)
+        except ValueError as e:
+            raise ValueError(f"designs[{i}]: {e}") from None
+    m = len(designs)
+    if m == 0:
+        return []
+    K = plant.K
+    all_terms, bands = [], []
+    for d in designs:
+        terms = lag_terms(plant, model, d.chi)
+        omega, omega_mag, tail_hi = _choose_omega(d.kp, d.ki, d.lam, terms)
+        eps, eps_mag, tail_lo = _choose_eps(d.kp, d.ki, d.lam, terms, K)
+        eps = min(eps, omega / 10.0)
+        all_terms.append(terms)
+        bands.append((eps, omega, eps_mag, omega_mag, tail_lo, tail_hi))
+    kp = np.array([d.kp for d in designs])
+    ki = np.array([d.ki for d in designs])
+    lam = np.array([d.lam for d in designs])
+    loop = _BatchLoop(kp, ki, lam, all_terms)
+    x0 = np.array([math.log(b[0]) for b in bands])
+    x1 = np.array([math.log(b[1]) for b in bands])
+    x, seg, L, dlog, rate, n_eval, conv = _sample_phase_batch(loop, x0, x1, opt)
+    feats = _refine_features_batch(loop, x, seg, L, dlog, m,
+                                   iters=3 if opt.refine_margins else 0)
+    cs = _starts(seg, m)
+    out = []
+    for j, d in enumerate(designs):
+        eps, omega, eps_mag, omega_mag, tail_lo, tail_hi = bands[j]
+        a, b = cs[j], cs[j + 1]
+        winding, end_ok = _winding(x[a:b], L[a:b], rate[a:b], K, d.lam, eps_mag, omega_mag)
+        rhp = int(round(winding))
+        converged = bool(conv[j]) and end_ok and abs(winding - rhp) < 1e-6
+        pm, wgc, gm, wpc, d_min, w_min = feats[j]
+        min_abs = float(min(d_min, tail_lo, tail_hi))
+        marginal = min_abs <= opt.marginal_tol
+        out.append(StabilityResult(
+            stable=bool(rhp == 0 and not marginal and converged),
+            rhp_zeros=rhp,
+            min_abs_delta=min_abs,
+            omega_min_delta=w_min,
+            phase_margin_deg=pm,
+            omega_gc=wgc,
+            gain_margin=gm,
+            omega_pc=wpc,
+            marginal=bool(marginal),
+            converged=bool(converged),
+            winding=float(winding),
+            eps=eps,
+            omega_max=omega,
+            n_eval=int(n_eval[j]),
+        ))
+    return out
+
+
+# ------------------------------------------------------------ public helper
+
+
+class PhaseSamples(NamedTuple):
+    """Outcome of :func:`unwrap_phase`.
+
+    Attributes
+    ----------
+    omega : ndarray
+        Sample frequencies in rad/s, increasing.
+    delta : ndarray
+        The function's values there.
+    phase : ndarray
+        Continuous phase of ``delta`` in rad, starting at ``angle(delta[0])``.
+    converged : bool
+        Every interval passed the unwrapping test.
+    n_eval : int
+        Number of frequencies at which the function was evaluated.
+    """
+
+    omega: NDArray[np.float64]
+    delta: NDArray[np.complex128]
+    phase: NDArray[np.float64]
+    converged: bool
+    n_eval: int
+
+
+def unwrap_phase(
+    fun,
+    omega_min: float,
+    omega_max: float,
+    *,
+    points_per_decade: float = 4.0,
+    max_step: float = 0.5,
+    agree_tol: float = 0.1,
+    max_refine: int = 40,
+) -> PhaseSamples:
+    r"""Continuous phase of ``Delta(i omega)`` on ``[omega_min, omega_max]``, sampled adaptively.
+
+    The same bisection as :func:`check_stability` ("Phase unwrapping" in the
+    module docstring): start from log-spaced samples, and bisect every interval
+    whose phase step, predicted by the trapezoidal rule on the phase rate, is
+    larger than ``max_step`` or differs from the observed wrapped step by more
+    than ``agree_tol``. The rate then picks the branch of each step.
+
+    Parameters
+    ----------
+    fun : callable
+        ``fun(s) -> (delta, s_dlog)`` for an array of points ``s = i omega``:
+        the values ``Delta(s)`` and the log-derivatives ``s Delta'(s) / Delta(s)``
+        (whose imaginary part is the phase rate ``d arg Delta / d ln omega``).
+    omega_min, omega_max : float
+        Band in rad/s, ``0 < omega_min < omega_max``.
+    points_per_decade, max_step, agree_tol, max_refine
+        As in :func:`check_stability`.
+
+    Returns
+    -------
+    PhaseSamples
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> r = unwrap_phase(lambda s: (1.0 + 1.0 / s, -1.0 / (s + 1.0)), 1e-4, 1e4)
+    >>> round(float(r.phase[-1] - r.phase[0]) / np.pi, 3)  # from -pi/2 to 0
+    0.5
+    """
+    w0 = check_positive("omega_min", omega_min)
+    w1 = check_positive("omega_max", omega_max)
+    if not w1 > w0:
+        raise ValueError(f"omega_max must be > omega_min = {w0!r}, got {w1!r}")
+    opt = _check_options(0.0, points_per_decade, max_step, agree_tol, max_refine, True)
+
+    def loop(x: NDArray, _seg: NDArray) -> tuple[NDArray, NDArray]:
+        d, dlog = fun(1j * np.exp(x))
+        return np.asarray(d, dtype=complex) - 1.0, np.asarray(dlog, dtype=complex)
+
+    x, _seg, L, _dlog, rate, n_eval, converged = _sample_phase_batch(
+        loop, np.array([math.log(w0)]), np.array([math.log(w1)]), opt)
+    n_eval, converged = n_eval[0], converged[0]
+    D = 1.0 + L
+    obs = np.angle(D[1:] * np.conj(D[:-1]))
+    pred = 0.5 * np.diff(x) * (rate[1:] + rate[:-1])
+    steps = obs + 2.0 * np.pi * np.round((pred - obs) / (2.0 * np.pi))
+    phase = np.concatenate([[float(np.angle(D[0]))], float(np.angle(D[0])) + np.cumsum(steps)])
+    return PhaseSamples(np.exp(x), D, phase, bool(converged), int(n_eval))

@@ -14,14 +14,21 @@ from __future__ import annotations
 
 import math
 
+import control
 import mpmath
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from fosp_utils.models import Plant, loop_responses
-from fosp_utils.stability import StabilityResult, _Loop, check_stability, lag_terms
+from fosp_utils.models import Design, Plant, loop_responses
+from fosp_utils.stability import (
+    StabilityResult,
+    _Loop,
+    check_stability,
+    check_stability_batch,
+    lag_terms,
+)
 
 PAPER = Plant(1.0, 20.0, 4.0)
 
@@ -318,7 +325,6 @@ def test_model_mismatch_against_brute_force_winding(design, plant):
 
 
 def test_margins_agree_with_python_control_for_a_rational_loop():
-    control = pytest.importorskip("control")
     kp, ki, plant = 0.7, 0.7 / 54, Plant(1.0, 20.0, 4.0)
     r = check_stability(kp, ki, 1.0, 4.0, plant)
     s = control.tf("s")
@@ -406,3 +412,63 @@ def test_bad_call_forms_are_refused():
         check_stability(1.0, 0.1, 1.0)
     with pytest.raises(ValueError, match="^model must"):
         check_stability(Design(1.0, 0.1, 1.0, 1.0), PAPER, "model")
+
+
+# ------------------------------------------------------------ the batch ---
+
+
+def _identical(a: StabilityResult, b: StabilityResult) -> bool:
+    """Field by field, bit for bit (NaN equal to NaN)."""
+    return all(x == y or (isinstance(x, float) and math.isnan(x) and math.isnan(y))
+               for x, y in zip(a, b, strict=True))
+
+
+def _population(n, seed, chis):
+    rng = np.random.default_rng(seed)
+    return [Design(float(kp), float(ki), float(lam), float(chi)) for kp, ki, lam, chi in zip(
+        rng.uniform(0.01, 20, n), rng.uniform(0.001, 2, n), rng.uniform(0.01, 1.99, n),
+        rng.choice(chis, n), strict=True)]
+
+
+@pytest.mark.parametrize("plant, model, chis, seed", [
+    (PAPER, None, np.round(np.arange(0.2, 1.81, 0.2), 1), 1),
+    (PAPER, None, [0.05, 1.0, 4.0], 2),  # 4.0 = n: a single merged term (K, T, n)
+    (Plant(1.2, 22.0, 4.4), PAPER, [0.3, 1.1, 2.5, 4.0], 3),  # mismatch; 4.0 = nm merges
+    (Plant(-0.8, 15.0, 3.0), Plant(-1.0, 15.0, 3.0), [0.5, 1.5, 3.0], 4),  # K < 0
+])
+def test_batch_equals_check_stability_design_by_design(plant, model, chis, seed):
+    designs = _population(700, seed, chis)
+    designs.insert(5, Design(5.0, 0.5, 1.9, 1.9))  # the paper's unstable example
+    ref = [check_stability(d, plant, model) for d in designs]
+    for chunk in (len(designs), 37):
+        got = []
+        for i in range(0, len(designs), chunk):
+            got += check_stability_batch(designs[i : i + chunk], plant, model)
+        assert len(got) == len(ref)
+        bad = [i for i, (a, b) in enumerate(zip(got, ref, strict=True)) if not _identical(a, b)]
+        assert not bad, (bad[:5], [designs[i] for i in bad[:5]])
+    n_stable = sum(r.stable for r in ref)
+    if plant.K > 0:
+        assert 0 < n_stable < len(ref)  # both verdicts occur
+    else:
+        # positive gains on a negative plant gain: positive feedback, an odd count
+        assert n_stable == 0 and all(r.rhp_zeros % 2 == 1 for r in ref if r.converged)
+    if model is None and plant == PAPER:
+        assert ref[5].rhp_zeros == 2 and not got[5].stable
+
+
+def test_batch_options_and_bad_input():
+    d = [Design(0.7, 0.7 / 54, 1.0, 1.0), Design(5.0, 0.5, 1.9, 1.9)]
+    opts = dict(refine_margins=False, points_per_decade=7.0, max_refine=3)
+    for a, b in zip(check_stability_batch(d, PAPER, **opts),
+                    [check_stability(x, PAPER, **opts) for x in d], strict=True):
+        assert _identical(a, b)
+    assert check_stability_batch([], PAPER) == []
+    with pytest.raises(ValueError, match=r"designs\[1\].*chi"):
+        check_stability_batch([d[0], Design(1.0, 0.1, 1.0, 3.5)], Plant(1.0, 20.0, 3.0))
+    with pytest.raises(ValueError, match=r"designs\[0\]"):
+        check_stability_batch([(1.0, 0.1, 1.0, 1.0)], PAPER)
+    with pytest.raises(ValueError, match="plant"):
+        check_stability_batch(d, None)
+    with pytest.raises(ValueError, match="max_refine"):
+        check_stability_batch(d, PAPER, max_refine=0)
