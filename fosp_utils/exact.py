@@ -422,7 +422,7 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     # so only the rows whose jump is taken out are touched.
     for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
         Ff[i, c] -= J[i, c] * inv_s[:nf]
-    f_fourier = grid.fourier.combine(Ff, grid.n_tau)
+    f_fourier = grid.fourier.combine(Ff, grid.n_tau, overwrite=True)
     f_fourier += J
     f_talbot = grid.talbot.combine(
         grid.tau_t, F[:, :, nf:].reshape(*F.shape[:2], *grid.talbot_shape)

@@ -174,25 +174,33 @@ class FourierSeries:
         return self.abscissa + 1j * pi * k / self.half_period
 
     def combine(
-        self, values: NDArray[np.complex128], n_out: int | None = None
+        self, values: NDArray[np.complex128], n_out: int | None = None,
+        *, overwrite: bool = False,
     ) -> NDArray[np.float64]:
         """Combine ``F(nodes())`` into ``f`` on ``t_j = j dt``, ``j < n_out``.
 
         ``values`` may have leading batch dimensions; the last axis runs over
         the nodes. The value returned at ``t = 0`` is meaningless (the series
         converges to the mid-point of the periodic extension's jump there).
+        With ``overwrite=True`` (a complex128 array only) ``values`` is used as
+        scratch space, which saves a copy; the result is the same.
         """
         L, n = self.L, self.L // 2
         n_out = n if n_out is None else n_out
         if not 0 < n_out <= n:
             raise ValueError(f"n_out must lie in [1, L/2 = {n}], got {n_out!r}")
-        X = np.array(values[..., : n + 1], dtype=np.complex128)
-        X[..., n] = 0.0  # the Nyquist term goes into the tail instead
-        series = np.fft.irfft(X, n=L, axis=-1)[..., :n_out] * (L / 2.0)
         if self.tail_terms:
-            g = values[..., n:]
+            # before the Nyquist value below is cleared
             W = _difference_map(self.tail_terms, self.tail_stride)
-            diffs = np.einsum("...j,mj->...m", g, W)
+            diffs = np.einsum("...j,mj->...m", values[..., n:], W)
+        if overwrite and isinstance(values, np.ndarray) and values.dtype == np.complex128:
+            X = values[..., : n + 1]
+        else:
+            X = np.array(values[..., : n + 1], dtype=np.complex128)
+        X[..., n] = 0.0  # the Nyquist term goes into the tail instead
+        series = np.fft.irfft(X, n=L, axis=-1)[..., :n_out]
+        series *= L / 2.0
+        if self.tail_terms:
             # Only the real part is needed, Re(d b) = Re d Re b - Im d Im b: real
             # vector-matrix products, about 8x faster than the explicit complex
             # sum. One row at a time, so that a row's result (the BLAS kernel
@@ -203,8 +211,9 @@ class FourierSeries:
             tail = np.empty((dr.shape[0], n_out))
             for i in range(dr.shape[0]):
                 np.subtract(dr[i] @ br, di[i] @ bi, out=tail[i])
-            series = series + tail.reshape(series.shape)
-        return series * _growth(self.abscissa, self.dt, self.half_period, n_out)
+            series += tail.reshape(series.shape)
+        series *= _growth(self.abscissa, self.dt, self.half_period, n_out)
+        return series
 
 
 @lru_cache(maxsize=8)

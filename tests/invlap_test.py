@@ -119,3 +119,19 @@ def test_strided_differences_beat_rounding_of_unit_differences():
     strided = fourier_invert(F, DT, L, n_out=40, tail_terms=8, tail_stride=32)
     assert np.abs(unit - ref)[32] > 1e-6
     assert np.abs(strided - ref)[32] < 1e-11
+
+
+def test_overwrite_gives_the_same_bits_and_uses_the_input_as_scratch():
+    m = FourierSeries(0.05, 4096)
+    s = m.nodes()
+    F = np.stack([1.0 / (s * (10 * s + 1) ** c) for c in (0.5, 1.5, 3.0)])
+    ref = m.combine(F.copy(), 1500)
+    G = F.copy()
+    out = m.combine(G, 1500, overwrite=True)
+    assert np.array_equal(out, ref)
+    assert not np.array_equal(G, F)  # the Nyquist column was cleared in place
+    # a non-complex128 input is never overwritten
+    F32 = F.astype(np.complex64)
+    before = F32.copy()
+    m.combine(F32, 1500, overwrite=True)
+    assert np.array_equal(F32, before)
