@@ -484,6 +484,33 @@ def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
     return float(s_h + tail), float(abs(s_a - s_b) / 15.0)
 
 
+def _simpson_rows(f: NDArray[np.float64], dt: float) -> tuple[NDArray, NDArray]:
+    """:func:`_simpson` of every row of ``f``: the same operations on each row.
+
+    Each row's sums run along that row alone, so every value equals
+    :func:`_simpson` of the row bit for bit.
+    """
+    m = f.shape[-1] - 1
+    if m < 2:
+        return np.array([trapezoid(r, dt) for r in f]), np.zeros(f.shape[0])
+    me = m - (m % 2)
+    s_h = dt / 3.0 * (f[:, 0] + f[:, me] + 4.0 * f[:, 1:me:2].sum(axis=-1)
+                      + 2.0 * f[:, 2:me - 1:2].sum(axis=-1))
+    g = f[:, me:]
+    # the trapezoid of the odd last interval (metrics.trapezoid, row by row)
+    tail = dt * (g.sum(axis=-1) - 0.5 * (g[:, 0] + g[:, -1])) if g.shape[-1] >= 2 else 0.0
+    if me < 4:
+        return s_h + tail, np.zeros(f.shape[0])
+    m4 = me - (me % 4)
+    g = f[:, : m4 + 1]
+    s_a = dt / 3.0 * (g[:, 0] + g[:, -1] + 4.0 * g[:, 1:-1:2].sum(axis=-1)
+                      + 2.0 * g[:, 2:-1:2].sum(axis=-1))
+    g2 = g[:, ::2]
+    s_b = 2 * dt / 3.0 * (g2[:, 0] + g2[:, -1] + 4.0 * g2[:, 1:-1:2].sum(axis=-1)
+                          + 2.0 * g2[:, 2:-1:2].sum(axis=-1))
+    return s_h + tail, np.abs(s_a - s_b) / 15.0
+
+
 def _steady_controls(grid: _Grid, K: float) -> list[float]:
     """Steady control after each event: ``r/K``, then ``r/K - d``.
 
@@ -530,16 +557,15 @@ def _grid_integrals(
     phases = _steady_controls(grid, K)
     val = np.concatenate([window, np.zeros((1, m))])
     err = np.zeros((3, m))
-    for i in range(m):
-        full = (np.abs(grid.ref - y[i]) * grid.t, u[i] * u[i], None, np.abs(u[i]))
-        for (lo, hi), uss in zip(grid.segments, phases, strict=True):
-            du = u[i, lo : hi + 1] - uss
-            for j, f in enumerate(full):
-                seg = du * du if f is None else f[lo : hi + 1]
-                v, e = _simpson(seg, grid.dt)
-                val[j, i] += v
-                if j < 3:
-                    err[j, i] += e
+    full = (np.abs(grid.ref - y) * grid.t, u * u, None, np.abs(u))
+    for (lo, hi), uss in zip(grid.segments, phases, strict=True):
+        du = u[:, lo : hi + 1] - uss
+        for j, f in enumerate(full):
+            seg = du * du if f is None else f[:, lo : hi + 1]
+            v, e = _simpson_rows(seg, grid.dt)
+            val[j] += v
+            if j < 3:
+                err[j] += e
     return val, err
 
 

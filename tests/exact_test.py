@@ -148,3 +148,15 @@ def test_ga_box_is_silent():
             ev = evaluate(*x)
             if ev.stable:
                 assert ev.error.worst() < ACCURACY_THRESHOLD
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6, 7, 9, 12, 101, 1002])
+def test_simpson_rows_equal_simpson_row_by_row(n):
+    from fosp_utils.exact import _simpson as engine_simpson
+    from fosp_utils.exact import _simpson_rows
+
+    rng = np.random.default_rng(n)
+    f = rng.normal(size=(5, n))
+    v, e = _simpson_rows(f, 0.01)
+    for i in range(5):
+        assert (v[i], e[i]) == engine_simpson(f[i], 0.01)
