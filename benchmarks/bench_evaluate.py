@@ -2,6 +2,8 @@
 
 Run with ``make bench`` (or ``.venv/bin/python benchmarks/bench_evaluate.py``).
 
+0. The stability test alone: ``check_stability`` per design and
+   ``check_stability_batch`` in populations of 30, and their agreement.
 1. ``evaluate(..., method="exact")`` over a few hundred designs drawn uniformly
    (seeded) from the GA's search box and the paper's nine chi values:
    median and 90th percentile of the wall time per call.
@@ -34,14 +36,16 @@ import tracemalloc
 
 import numpy as np
 
-from fosp_utils import evaluate, evaluate_batch
+from fosp_utils import Design, Plant, evaluate, evaluate_batch
 from fosp_utils.approx_sim import direct_port_simulate
 from fosp_utils.metrics import itae
 from fosp_utils.moga import PAPER_SPACE
 from fosp_utils.scenario import PAPER_SCENARIO
+from fosp_utils.stability import check_stability, check_stability_batch
 
 CHI = np.round(np.arange(0.2, 1.81, 0.2), 1)
 POP = 30
+PLANT = Plant()
 
 
 def sample_designs(n: int, seed: int) -> list[tuple[float, float, float, float]]:
@@ -61,7 +65,24 @@ def timed(fn, *args, **kwargs):
 
 def summary(ts: list[float]) -> str:
     a = np.asarray(ts) * 1e3
-    return f"median {np.median(a):7.3f} ms   p90 {np.percentile(a, 90):7.3f} ms"
+    return (f"median {np.median(a):7.3f} ms   p90 {np.percentile(a, 90):7.3f} ms   "
+            f"(load average {os.getloadavg()[0]:.2f})")
+
+
+def bench_stability(designs):
+    """The stability test alone: one design per call, and populations of 30."""
+    ds = [Design(*d) for d in designs]
+    ts = [timed(check_stability, d, PLANT)[1] for d in ds]
+    per_design, same = [], True
+    for i in range(0, len(ds), POP):
+        rs, dt = timed(check_stability_batch, ds[i : i + POP], PLANT)
+        per_design.append(dt / len(rs))
+        same &= all(repr(a) == repr(check_stability(d, PLANT))
+                    for a, d in zip(rs, ds[i : i + POP], strict=True))
+    print(f"\n[0] stability test alone, {len(ds)} designs:")
+    print("    check_stability, per design        " + summary(ts))
+    print("    check_stability_batch of 30, per design " + summary(per_design))
+    print(f"    every result identical to check_stability's: {same}")
 
 
 def bench_single(designs):
@@ -151,9 +172,10 @@ def profile_batch(designs):
     st = pstats.Stats(pr)
     total = st.total_tt
     print(f"\n[profile] evaluate_batch, cProfile, {len(designs)} designs: "
-          f"{total / len(designs) * 1e3:.2f} ms per design under the profiler")
+          f"{total / len(designs) * 1e3:.2f} ms per design under the profiler "
+          f"(load average {os.getloadavg()[0]:.2f})")
     rows = sorted(st.stats.items(), key=lambda kv: -kv[1][3])  # cumulative
-    for (file, _line, name), (_, _, _, ct, _) in rows[:25]:
+    for (file, _line, name), (_, _, _, ct, _) in rows[:40]:
         if "fosp_utils" in file or name.startswith("<built-in"):
             print(f"    {ct / len(designs) * 1e3:7.3f} ms  {os.path.basename(file)}:{name}")
 
@@ -173,6 +195,7 @@ def main() -> None:
     designs = sample_designs(args.designs, args.seed)
     evaluate(*designs[0])  # warm caches (FFT plans, quadrature rules)
     evaluate_batch(designs[:2])
+    bench_stability(designs)
     t_single, ref = bench_single(designs)
     t_batch = bench_batch(designs, ref)
     if args.approx:
