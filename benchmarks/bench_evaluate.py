@@ -41,7 +41,12 @@ from fosp_utils.approx_sim import direct_port_simulate
 from fosp_utils.metrics import itae
 from fosp_utils.moga import PAPER_SPACE
 from fosp_utils.scenario import PAPER_SCENARIO
-from fosp_utils.stability import check_stability, check_stability_batch
+from fosp_utils.stability import check_stability
+
+try:  # absent before the batched stability test: the bench still runs there
+    from fosp_utils.stability import check_stability_batch
+except ImportError:  # pragma: no cover
+    check_stability_batch = None
 
 CHI = np.round(np.arange(0.2, 1.81, 0.2), 1)
 POP = 30
@@ -57,15 +62,33 @@ def sample_designs(n: int, seed: int) -> list[tuple[float, float, float, float]]
     return [(float(a), float(b), float(c), float(d)) for (a, b, c), d in zip(X, chi, strict=True)]
 
 
+class Time(float):
+    """Wall time in seconds, with the process CPU time as ``.cpu``.
+
+    On a shared machine the CPU time is the steadier figure: wall time also
+    counts the time the scheduler gives to other processes.
+    """
+
+    def __new__(cls, wall: float, cpu: float) -> Time:
+        t = super().__new__(cls, wall)
+        t.cpu = cpu
+        return t
+
+    def per(self, n: int) -> Time:
+        return Time(self / n, self.cpu / n)
+
+
 def timed(fn, *args, **kwargs):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn(*args, **kwargs)
-    return out, time.perf_counter() - t0
+    return out, Time(time.perf_counter() - t0, time.process_time() - c0)
 
 
-def summary(ts: list[float]) -> str:
+def summary(ts: list[Time]) -> str:
     a = np.asarray(ts) * 1e3
+    c = np.asarray([t.cpu for t in ts]) * 1e3
     return (f"median {np.median(a):7.3f} ms   p90 {np.percentile(a, 90):7.3f} ms   "
+            f"[CPU: median {np.median(c):7.3f} ms   p90 {np.percentile(c, 90):7.3f} ms]   "
             f"(load average {os.getloadavg()[0]:.2f})")
 
 
@@ -76,7 +99,7 @@ def bench_stability(designs):
     per_design, same = [], True
     for i in range(0, len(ds), POP):
         rs, dt = timed(check_stability_batch, ds[i : i + POP], PLANT)
-        per_design.append(dt / len(rs))
+        per_design.append(dt.per(len(rs)))
         same &= all(repr(a) == repr(check_stability(d, PLANT))
                     for a, d in zip(rs, ds[i : i + POP], strict=True))
     print(f"\n[0] stability test alone, {len(ds)} designs:")
@@ -106,7 +129,7 @@ def bench_batch(designs, reference):
     per_design, out = [], []
     for p in pops:
         evs, dt = timed(evaluate_batch, p)
-        per_design.append(dt / len(p))
+        per_design.append(dt.per(len(p)))
         out += evs
     worst = max((e.error.worst() for e in out if e.stable), default=0.0)
     same = all(a.itae == b.itae and a.energy == b.energy and a.stable == b.stable
@@ -157,9 +180,13 @@ def bench_port(designs, n, t_single, t_batch):
               f"energy {res.energy / ev.energy - 1:+.2%}")
     if t_port:
         tp = float(np.median(t_port))
-        print(f"    median port time / median evaluate time: {tp / np.median(t_single):,.0f}x")
+        cp = float(np.median([t.cpu for t in t_port]))
+        cs = float(np.median([t.cpu for t in t_single]))
+        cb = float(np.median([t.cpu for t in t_batch]))
+        print(f"    median port time / median evaluate time: {tp / np.median(t_single):,.0f}x "
+              f"(CPU time: {cp / cs:,.0f}x)")
         print(f"    median port time / median evaluate_batch time per design: "
-              f"{tp / np.median(t_batch):,.0f}x")
+              f"{tp / np.median(t_batch):,.0f}x (CPU time: {cp / cb:,.0f}x)")
 
 
 def profile_batch(designs):
@@ -195,7 +222,8 @@ def main() -> None:
     designs = sample_designs(args.designs, args.seed)
     evaluate(*designs[0])  # warm caches (FFT plans, quadrature rules)
     evaluate_batch(designs[:2])
-    bench_stability(designs)
+    if check_stability_batch is not None:
+        bench_stability(designs)
     t_single, ref = bench_single(designs)
     t_batch = bench_batch(designs, ref)
     if args.approx:

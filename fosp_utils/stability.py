@@ -121,6 +121,21 @@ One failure mode is not caught: two zeros within one final interval of the
 axis, at almost the same frequency, whose swings add up to a multiple of
 ``2 pi`` with small rates at both ends. This is non-generic.
 
+The same bisection is offered for any function with a closed-form phase
+rate by :func:`unwrap_phase` (the Smith-predictor baseline uses it).
+
+Populations
+-----------
+:func:`check_stability_batch` tests many designs on one plant and model at
+once: their samples are concatenated, bisected in shared rounds (a design
+whose intervals all pass receives no new samples), and their crossings are
+refined together. :func:`check_stability` is a batch of one. All arithmetic
+is elementwise and every reduction runs over one design's samples, so each
+result is the same, bit for bit, whatever the batch around it. One numpy
+detail matters for that: a complex product is not bitwise commutative (it
+uses fused multiply-adds), and numpy evaluates ``a * (b + c)`` in place,
+operands swapped, when the temporary is large; such temporaries are named.
+
 Margins follow python-control's ``stability_margins`` conventions: the phase
 margin of smallest magnitude over all gain crossovers ``|L| = 1``, and the
 gain margin ``1/|L|`` closest to 1 (in log) over all crossings of the negative
