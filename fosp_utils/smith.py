@@ -391,11 +391,8 @@ def smith_stability(
     Returns
     -------
     (stable, rhp_zeros) : (bool, int)
-
-    Raises
-    ------
-    RuntimeError
-        If the phase unwrapping does not converge (a zero on the axis).
+        ``stable`` is also False when the unwrapping cannot resolve the phase
+        (a zero on, or numerically on, the imaginary axis).
     """
     plant = Plant() if plant is None else plant
     kp = check_positive("kp", kp)
@@ -422,9 +419,9 @@ def smith_stability(
     km = 0.0 if model is None else abs(model.K)
     top = 1.0 / T
     while (kp + ki / top) * (abs(K) * (T * top) ** -n
-                             + (2.0 * km / (model.tau * top) if model else 0.0)) > 0.1:
+                             + (2.0 * km / (model.tau * top) if model is not None else 0.0)) > 0.1:
         top *= 2.0
-    mu = n * T + (km * model.theta / abs(K) if model else 0.0)
+    mu = n * T + (km * model.theta / abs(K) if model is not None else 0.0)
     eps = min(ki / kp, 1.0 / T) if model is None else min(ki / kp, 1.0 / T, 1.0 / model.tau)
 
     def eta(r: float) -> float:
@@ -433,16 +430,13 @@ def smith_stability(
     while eta(eps) > 0.25:
         eps /= 2.0
     r = unwrap_phase(fun, eps, max(top, 10.0 * eps))
-    if not r.converged:
-        raise RuntimeError("the phase of Delta(i omega) does not converge: a zero on the axis")
     arg_c = 0.0 if K > 0 else np.pi
     centre = arg_c - np.pi / 2
     a_eps = centre + float(_wrap_angle(r.phase[0] - centre))
     z = (float(np.angle(r.delta[-1])) - (a_eps + r.phase[-1] - r.phase[0]) + arg_c) / np.pi
     zi = int(round(z))
-    if abs(z - zi) > 1e-6:
-        raise RuntimeError(f"winding {z:.3f} is not near an integer")
-    return zi == 0, zi
+    # an unresolved interval is a zero on (or numerically on) the axis: not stable
+    return zi == 0 and r.converged and abs(z - zi) < 1e-6, zi
 
 
 def _wrap_angle(a: float) -> float:
