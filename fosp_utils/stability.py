@@ -397,6 +397,134 @@ def _choose_eps(
     return _pick_radius(lnr, lambda v: _indent_tests(v, kp, ki, lam, terms, K))
 
 
+#: Radii tried at once, per design, by the batched radius search (8 decades)
+_WINDOW = 80
+
+
+def _first_pass(ok_a: NDArray, ok_b: NDArray, tail_a: NDArray, tail_b: NDArray,
+                lnr: NDArray) -> list:
+    """:func:`_pick_radius` on each row's first window; None where it needs more radii."""
+    far = int(round(_PREFER_MAGNITUDE_DECADES / _GRID_STEP))
+    any_a, any_b = ok_a.any(axis=1), ok_b.any(axis=1)
+    ia_all, ib_all = np.argmax(ok_a, axis=1), np.argmax(ok_b, axis=1)
+    out = []
+    for j in range(lnr.shape[0]):
+        ia = int(ia_all[j]) if any_a[j] else None
+        ib = int(ib_all[j]) if any_b[j] else None
+        if not (ia is not None or (ib is not None and ib + far < _WINDOW)):
+            out.append(None)
+            continue
+        if ia is not None and (ib is None or ia - ib <= far):
+            k, mag = ia, True
+        else:
+            k, mag = ib, False
+        tail = max(tail_a[j, k] if ok_a[j, k] else 0.0, tail_b[j, k] if ok_b[j, k] else 0.0)
+        out.append((float(np.exp(lnr[j, k])), mag, float(tail)))
+    return out
+
+
+def _choose_bands(designs: Sequence[Design], all_terms: list, K: float) -> list:
+    """``(_choose_omega, _choose_eps)`` of every design, the first windows in one batch.
+
+    The same operations as :func:`_arc_tests` and :func:`_indent_tests`, on one
+    row of radii per design; designs whose first window does not settle, or
+    whose candidates end within it, take the one-design route.
+    """
+    m = len(designs)
+    omega: list = [None] * m
+    eps: list = [None] * m
+    n_grid = _LOG10_GRID.size
+    steps = np.arange(_WINDOW)
+    lo = np.array([int(np.searchsorted(_LOG10_GRID, math.log10(
+        10.0 * _natural_band(d.kp, d.ki, t)[1]))) for d, t in zip(designs, all_terms, strict=True)])
+    hi = np.array([int(np.searchsorted(_LOG10_GRID, math.log10(
+        0.1 * _natural_band(d.kp, d.ki, t)[0]))) for d, t in zip(designs, all_terms, strict=True)])
+    kp = np.array([d.kp for d in designs])[:, None]
+    ki = np.array([d.ki for d in designs])[:, None]
+    lam = np.array([d.lam for d in designs])[:, None]
+    # big arc, grouped by the structure of the lag terms
+    groups: dict[tuple, list[int]] = {}
+    for j, t in enumerate(all_terms):
+        if n_grid - lo[j] > _WINDOW:
+            iD = int(np.argmin([x[2] for x in t]))
+            groups.setdefault((len(t), iD, t[iD][0] > 0.0), []).append(j)
+    for (nt, iD, positive), rows in groups.items():
+        r = np.array(rows)
+        lnr = _LOG10_GRID[lo[r][:, None] + steps] * _LN10
+        c = np.array([[abs(all_terms[j][i][0]) for j in rows] for i in range(nt)])[:, :, None]
+        tau = np.array([[all_terms[j][i][1] for j in rows] for i in range(nt)])[:, :, None]
+        p = np.array([[all_terms[j][i][2] for j in rows] for i in range(nt)])[:, :, None]
+        cD = np.array([all_terms[j][iD][0] for j in rows])[:, None]
+        res = _first_pass(*_arc_rows(lnr, kp[r], ki[r], lam[r], c, tau, p, iD, cD, positive), lnr)
+        for j, v in zip(rows, res, strict=True):
+            omega[j] = v
+    # small quarter circle
+    rows = [j for j in range(m) if hi[j] + 1 > _WINDOW]
+    if rows:
+        r = np.array(rows)
+        lnr = _LOG10_GRID[hi[r][:, None] - steps] * _LN10
+        mu0 = np.array([sum(abs(c) * p * tau for c, tau, p in all_terms[j]) / abs(K)
+                        for j in rows])[:, None]
+        log_ki = np.array([math.log(designs[j].ki) for j in rows])[:, None]
+        expo = [max(0.0, designs[j].lam - 1.0) for j in rows]
+        res = _first_pass(*_indent_rows(lnr, kp[r], ki[r], lam[r], mu0, log_ki, expo, K), lnr)
+        for j, v in zip(rows, res, strict=True):
+            eps[j] = v
+    out = []
+    for j, (d, t) in enumerate(zip(designs, all_terms, strict=True)):
+        w = omega[j] if omega[j] is not None else _choose_omega(d.kp, d.ki, d.lam, t)
+        e = eps[j] if eps[j] is not None else _choose_eps(d.kp, d.ki, d.lam, t, K)
+        out.append((w, e))
+    return out
+
+
+def _arc_rows(lnr, kp, ki, lam, c, tau, p, iD, cD, positive) -> tuple:
+    """:func:`_arc_tests`, one row of ``lnr`` per design; terms of shape ``(nt, m, 1)``."""
+    ln_gc = lam * np.log(kp + ki * np.exp(-lnr))
+    e = np.log(c) - p * (np.log(tau) + lnr)
+    emax = e.max(axis=0)
+    bound = np.exp(ln_gc + emax + np.log(np.exp(e - emax).sum(axis=0)))
+    ok_a = bound <= _ARC_MAGNITUDE
+    tail_a = 1.0 - bound
+    if not positive:
+        return ok_a, np.zeros_like(ok_a), tail_a, np.zeros_like(tail_a)
+    pD, tD = p[iD], tau[iD]
+    others = np.arange(c.shape[0]) != iD
+    r = np.zeros_like(lnr)
+    if others.any():
+        with np.errstate(over="ignore"):
+            ln_r = (
+                np.log(c[others] / np.abs(cD))
+                + pD * np.log1p(tD * np.exp(lnr))
+                - p[others] * (np.log(tau[others]) + lnr)
+            )
+            r = np.exp(ln_r).sum(axis=0)
+    qgc = np.minimum(1.0, ki / kp * np.exp(-lnr))
+    m = np.pi - (lam * np.arcsin(qgc) + pD * np.pi / 2 + np.arcsin(np.minimum(1.0, r)))
+    ok_b = (r < 1.0) & (m >= _SECTOR_MARGIN)
+    return ok_a, ok_b, tail_a, _sector_distance(m)
+
+
+def _indent_rows(lnr, kp, ki, lam, mu0, log_ki, expo, K) -> tuple:
+    """:func:`_indent_tests`, one row of ``lnr`` per design."""
+    eps = np.exp(lnr)
+    mu = mu0 * eps
+    z = kp / ki * eps
+    with np.errstate(over="ignore", under="ignore"):
+        ln_c_over = lam * (log_ki - lnr) + math.log(abs(K))
+        # a Python-float exponent per row, as in _indent_tests (numpy's power
+        # takes shortcuts for some scalar exponents)
+        pw = np.stack([(1.0 + z[j]) ** x for j, x in enumerate(expo)])
+        eta = np.exp(-ln_c_over) + lam * z * pw * (1.0 + mu) + mu
+        tail_a = 0.75 * np.exp(np.minimum(ln_c_over, 690.0))
+    ok_a = eta <= 0.25
+    if K <= 0.0:
+        return ok_a, np.zeros_like(ok_a), tail_a, np.zeros_like(tail_a)
+    m = np.pi - (lam * np.pi / 2 + np.arcsin(np.minimum(1.0, mu)))
+    ok_b = (mu < 1.0) & (m >= _SECTOR_MARGIN)
+    return ok_a, ok_b, tail_a, _sector_distance(m)
+
+
 def _wrap(a: NDArray) -> NDArray:
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
@@ -819,13 +947,11 @@ def check_stability_batch(
     if m == 0:
         return []
     K = plant.K
-    all_terms, bands = [], []
-    for d in designs:
-        terms = lag_terms(plant, model, d.chi)
-        omega, omega_mag, tail_hi = _choose_omega(d.kp, d.ki, d.lam, terms)
-        eps, eps_mag, tail_lo = _choose_eps(d.kp, d.ki, d.lam, terms, K)
-        eps = min(eps, omega / 10.0)
-        all_terms.append(terms)
+    all_terms = [lag_terms(plant, model, d.chi) for d in designs]
+    bands = []
+    for (omega, omega_mag, tail_hi), (eps, eps_mag, tail_lo) in _choose_bands(
+            designs, all_terms, K):
+        eps = min(eps, omega / 10.0)  # any smaller eps is valid too
         bands.append((eps, omega, eps_mag, omega_mag, tail_lo, tail_hi))
     kp = np.array([d.kp for d in designs])
     ki = np.array([d.ki for d in designs])
