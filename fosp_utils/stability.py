@@ -761,8 +761,12 @@ class _BatchLoop:
         self.p = np.array([[t[i][2] for t in pad] for i in range(nt)])
 
     def __call__(self, x: NDArray[np.float64], seg: NDArray) -> tuple[NDArray, NDArray]:
-        kp, ki, lam = self.kp[seg], self.ki[seg], self.lam[seg]
-        c, tau, p = self.c[:, seg], self.tau[:, seg], self.p[:, seg]
+        if self.kp.size == 1:
+            # one design: broadcasting gives the same elementwise operations
+            kp, ki, lam, c, tau, p = self.kp, self.ki, self.lam, self.c, self.tau, self.p
+        else:
+            kp, ki, lam = self.kp[seg], self.ki[seg], self.lam[seg]
+            c, tau, p = self.c[:, seg], self.tau[:, seg], self.p[:, seg]
         s = 1j * np.exp(x)
         q = ki + kp * s
         gc = np.exp(lam * np.log(kp + ki / s))
