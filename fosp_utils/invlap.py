@@ -44,7 +44,7 @@ from math import pi
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Talbot", "FourierSeries", "talbot_invert", "fourier_invert", "METHODS"]
+__all__ = ["Talbot", "FourierSeries", "talbot_invert", "fourier_invert"]
 
 Transform = Callable[[NDArray[np.complex128]], NDArray[np.complex128]]
 
@@ -291,7 +291,3 @@ def fourier_invert(
     """Invert ``F`` on the grid ``j dt`` by the tail-corrected Fourier series."""
     m = FourierSeries(dt, L, **kwargs)
     return m.combine(F(m.nodes()), n_out)
-
-
-#: Registry of inversion methods by name.
-METHODS: dict[str, type] = {"talbot": Talbot, "fourier": FourierSeries}
