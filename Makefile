@@ -65,4 +65,26 @@ sweep-mutation: $(STAMP)
 	$(PY) -m fosp_utils sweep --seeds 21 --chi 0.6 1.0 1.4 --mutation uniform \
 	  --mutation-rate 0.05 --out results/mutation-uniform $(SWEEP_ARGS)
 
-results: sweep sweep-seeds sweep-mutation
+# Chapter 5b (issue 13 sec. 4-6): convergence, the deviation objective, the
+# approximated loop. Sized to fit together in about 6 minutes on two quiet
+# cores (the chapter states the sizes and why). RESULTS moves them elsewhere.
+RESULTS ?= results
+CONVERGE_ARGS := --chi 0.6 1.0 1.4 --seeds 3
+.PHONY: sweep-converge sweep-deviation sweep-approx
+sweep-converge: $(STAMP)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --gens 100 --out $(RESULTS)/converge $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --gens 100 --engine nsga2 \
+	  --out $(RESULTS)/converge $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --engine nsga2 --out $(RESULTS)/converge $(SWEEP_ARGS)
+
+sweep-deviation: $(STAMP)
+	$(PY) -m fosp_utils sweep --objective deviation --chi 0.2 0.6 1.0 1.4 1.8 --seeds 7 \
+	  --out $(RESULTS)/deviation $(SWEEP_ARGS)
+
+sweep-approx: $(STAMP)
+	$(PY) -m fosp_utils sweep --method approx --approx oustaloup:1e-3:1e3:5 \
+	  --chi 0.6 1.0 1.4 --seeds 2 --out $(RESULTS)/approx $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --method approx --chi 0.6 1.0 1.4 --seeds 2 \
+	  --out $(RESULTS)/approx $(SWEEP_ARGS)
+
+results: sweep sweep-seeds sweep-mutation sweep-converge sweep-deviation sweep-approx

@@ -88,6 +88,11 @@ def _add_sweep(p: argparse.ArgumentParser) -> None:
                    help=f"generations (default 20, at most {L['gens']})")
     p.add_argument("--method", choices=METHODS, default="exact",
                    help="simulation method (default exact)")
+    p.add_argument("--approx", default=None, metavar="METHOD[:WB:WH[:ORDER]]",
+                   help="with --method approx: how the fractional blocks are approximated, "
+                        "e.g. oustaloup:1e-3:1e3:5 (Oustaloup, N = 5 on [1e-3, 1e3] rad/s, "
+                        "FOMCON's default) or fit; default: the simulator's default fit. "
+                        "Stored in each job's configuration")
     p.add_argument("--mutation", choices=sorted(MUTATIONS), default=PAPER_SETTINGS.mutation,
                    help="gamultiobj mutation operator (default adaptfeasible)")
     p.add_argument("--mutation-rate", type=float, default=PAPER_SETTINGS.mutation_rate,
@@ -111,6 +116,34 @@ def _add_sweep(p: argparse.ArgumentParser) -> None:
                        metavar="X" if not unit else "SEC",
                        help=f"scenario: {what} (default {getattr(S, field):g}{unit})")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def parse_approx(text: str | None) -> object:
+    """``--approx METHOD[:WB:WH[:ORDER]]`` as a :class:`fosp_utils.approx.ApproxSettings`.
+
+    ``None`` gives ``None`` (the simulator's default). Raises ValueError
+    naming ``--approx`` on a malformed value.
+    """
+    from fosp_utils.approx import ApproxSettings
+
+    if text is None:
+        return None
+    parts = text.split(":")
+    if len(parts) not in (1, 3, 4) or not parts[0]:
+        raise ValueError(f"--approx must be METHOD[:WB:WH[:ORDER]], got {text!r}")
+    kw: dict[str, object] = {"method": parts[0]}
+    try:
+        if len(parts) >= 3:
+            kw["wb"], kw["wh"] = float(parts[1]), float(parts[2])
+        if len(parts) == 4:
+            kw["order"] = int(parts[3])
+    except ValueError:
+        raise ValueError(f"--approx must be METHOD[:WB:WH[:ORDER]] with numbers WB, WH "
+                         f"(rad/s) and an integer ORDER, got {text!r}") from None
+    try:
+        return ApproxSettings(**kw)  # type: ignore[arg-type]
+    except ValueError as e:
+        raise ValueError(f"--approx {text}: {e}") from None
 
 
 def _count(name: str, value: int, lo: int) -> None:
@@ -175,9 +208,12 @@ def _run_sweep(args: argparse.Namespace) -> int:
     model = Plant(**args.model) if args.model else None
     scenario = Scenario(t_r=args.t_r, r=args.r, t_d=args.t_d, d=args.d, t_end=args.t_end,
                         dt=args.dt)
+    approx = parse_approx(args.approx)
+    if approx is not None and args.method != "approx":
+        raise ValueError("--approx needs --method approx")
     jobs = job_grid(args.chi, args.seeds, first_seed=args.first_seed, settings=settings,
                     method=args.method, objective=args.objective, plant=plant, model=model,
-                    scenario=scenario)
+                    scenario=scenario, approx=approx)
     first = next(iter(jobs))
     workers = args.workers if args.workers is not None else os.cpu_count() or 1
     # SIGTERM, like Ctrl-C, stops the sweep with its finished jobs saved.

@@ -29,6 +29,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from fosp_utils.approx import ApproxSettings
 from fosp_utils.models import CHI_MIN, Plant
 from fosp_utils.moga import PAPER_SETTINGS, PAPER_SPACE, DesignSpace, GASettings, ObjectiveFn
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
@@ -219,6 +220,10 @@ class Job:
     scenario : Scenario
     model : Plant or None
         The predictor's model; ``None`` (default): the plant, a perfect model.
+    approx : ApproxSettings or None
+        How ``method="approx"`` approximates the fractional blocks; ``None``
+        (default): the simulator's default fit. Only allowed with
+        ``method="approx"``.
     """
 
     chi: float
@@ -230,6 +235,7 @@ class Job:
     plant: Plant = field(default_factory=Plant)
     scenario: Scenario = PAPER_SCENARIO
     model: Plant | None = None
+    approx: ApproxSettings | None = None
 
     def __post_init__(self) -> None:
         for name, cls in (("plant", Plant), ("scenario", Scenario), ("space", DesignSpace),
@@ -239,6 +245,12 @@ class Job:
                                  f"got {type(getattr(self, name)).__name__}")
         if self.model is not None and not isinstance(self.model, Plant):
             raise ValueError(f"model must be a Plant or None, got {type(self.model).__name__}")
+        if self.approx is not None:
+            if not isinstance(self.approx, ApproxSettings):
+                raise ValueError("approx must be a fosp_utils.approx.ApproxSettings or None, "
+                                 f"got {type(self.approx).__name__}")
+            if self.method != "approx":
+                raise ValueError(f"approx settings need method='approx', got {self.method!r}")
         n = (self.model or self.plant).n
         try:
             chi = float(self.chi)
@@ -272,8 +284,9 @@ class Job:
     def shared_config(self) -> dict[str, object]:
         """Configuration shared by all jobs of a sweep (everything but chi and seed).
 
-        ``model`` appears only when it is not the plant, so that perfect-model
-        sweeps keep the folder hash they had before models were selectable.
+        ``model`` appears only when it is not the plant, and ``approx`` only
+        when set, so that earlier sweeps keep the folder hash they had before
+        these were selectable.
         """
         sc = self.scenario
         cfg: dict[str, object] = {
@@ -283,6 +296,9 @@ class Job:
         }
         if self.model is not None and self.model != self.plant:
             cfg["model"] = _plant_dict(self.model)
+        if self.approx is not None:
+            a = self.approx
+            cfg["approx"] = {"method": a.method, "wb": a.wb, "wh": a.wh, "order": a.order}
         cfg |= {
             "scenario": {"t_r": sc.t_r, "r": sc.r, "t_d": sc.t_d, "d": sc.d,
                          "t_end": sc.t_end, "dt": sc.dt},

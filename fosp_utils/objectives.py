@@ -26,7 +26,8 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
     Parameters
     ----------
     job : Job
-        Gives chi, plant, model, scenario and method; the columns of ``X``
+        Gives chi, plant, model, scenario, method and approximation
+        settings; the columns of ``X``
         are ``kp, ki, lam``.
     measures : pair of str
         Attributes of :class:`fosp_utils.simulate.Evaluation` returned as
@@ -45,6 +46,7 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
 
     first, second = measures
     plant, model, chi, method, scenario = job.plant, job.model, job.chi, job.method, job.scenario
+    approx = job.approx
 
     def f(X: NDArray[np.float64]) -> NDArray[np.float64]:
         # One batched call per population: the engine shares the grid, plant and
@@ -54,7 +56,7 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
         designs = np.column_stack([X[:, :3], np.full(len(X), chi)])
         try:
             evs = evaluate_batch(designs, plant=plant, model=model, method=method,
-                                 scenario=scenario)
+                                 scenario=scenario, approx_settings=approx)
         except Exception as e:
             raise RuntimeError(
                 f"evaluate_batch failed for {len(X)} designs at chi={chi!r}, method={method!r}"

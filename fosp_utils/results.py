@@ -49,6 +49,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils.approx import ApproxSettings
 from fosp_utils.experiment import PAPER_CHIS, Job, make_jobs
 from fosp_utils.moga import GASettings
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
@@ -68,6 +69,9 @@ __all__ = [
     "SweepSpec",
     "PAPER_SWEEP",
     "SEEDS_SWEEP",
+    "CONVERGE_SWEEPS",
+    "DEVIATION_SWEEP",
+    "APPROX_SWEEPS",
     "MissingResults",
     "Sweep",
     "results_root",
@@ -138,6 +142,34 @@ MUTATION_SWEEP = SweepSpec(
     "mutation-uniform", chis=(0.6, 1.0, 1.4), seeds=21, make_target="make sweep-mutation",
     job_options={"settings": GASettings(mutation="uniform", mutation_rate=0.05)},
 )
+
+# Chapter 5b's studies (issue 13 sec. 4-6), sized to run together in about
+# 6 minutes on two cores; the Makefile targets hold the same settings.
+_FEW = (0.6, 1.0, 1.4)
+#: Convergence (``make sweep-converge``): 3 chi x 3 seeds at 100 generations
+#: with each engine, and NSGA-II at the paper's 20 generations (gamultiobj's
+#: 20-generation runs with these seed indices are in :data:`SEEDS_SWEEP`).
+CONVERGE_SWEEPS: dict[str, SweepSpec] = {
+    f"{engine}-{gens}": SweepSpec(
+        "converge", chis=_FEW, seeds=3, make_target="make sweep-converge",
+        job_options={"settings": GASettings(engine=engine, generations=gens)})
+    for engine, gens in (("gamultiobj", 100), ("nsga2", 100), ("nsga2", 20))
+}
+#: The practitioner's objective, ITAE and the energy of u - u_ss
+#: (``make sweep-deviation``): 5 chi x 7 seeds, 20 generations.
+DEVIATION_SWEEP = SweepSpec("deviation", chis=(0.2, 0.6, 1.0, 1.4, 1.8), seeds=7,
+                            make_target="make sweep-deviation",
+                            job_options={"objective": "deviation"})
+#: The paper's route, the GA on the approximated loop (``make sweep-approx``):
+#: 3 chi x 2 seeds with Oustaloup N = 5 on [1e-3, 1e3] rad/s (FOMCON's
+#: default) and with the simulator's default fit.
+APPROX_SWEEPS: dict[str, SweepSpec] = {
+    "oustaloup": SweepSpec("approx", chis=_FEW, seeds=2, make_target="make sweep-approx",
+                           job_options={"method": "approx",
+                                        "approx": ApproxSettings("oustaloup", 1e-3, 1e3, 5)}),
+    "fit": SweepSpec("approx", chis=_FEW, seeds=2, make_target="make sweep-approx",
+                     job_options={"method": "approx"}),
+}
 
 
 def results_root() -> Path:

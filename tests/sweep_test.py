@@ -324,3 +324,35 @@ def test_an_objective_is_one_registry_entry(tmp_path):
     finally:
         del experiment.OBJECTIVES["toy-copy"]
     assert sweep.Job(chi=1.0, objective="paper").objective == "evaluate"
+
+
+def test_approx_settings_enter_the_job_config_and_hash_only_when_given(tmp_path, capsys):
+    from fosp_utils.__main__ import parse_approx
+    from fosp_utils.approx import ApproxSettings
+
+    # No --approx: the approx sweep's config and folder are those it had before the option.
+    plain = experiment.Job(chi=0.6, method="approx")
+    assert "approx" not in plain.config()
+    fomcon = ApproxSettings("oustaloup", 1e-3, 1e3, 5)
+    job = experiment.Job(chi=0.6, method="approx", approx=fomcon)
+    assert job.config()["approx"] == {"method": "oustaloup", "wb": 1e-3, "wh": 1e3, "order": 5}
+    fit = experiment.Job(chi=0.6, method="approx", approx=ApproxSettings())
+    assert len({plain.tag, job.tag, fit.tag}) == 3
+    assert parse_approx("oustaloup:1e-3:1e3:5") == fomcon
+    assert parse_approx("fit") == ApproxSettings()
+    assert parse_approx(None) is None
+    for bad in ("oustaloup:1e-3", "oustaloup:a:b", "pade", "oustaloup:1e3:1e-3:5", ":1:2"):
+        with pytest.raises(ValueError, match="approx"):
+            parse_approx(bad)
+    with pytest.raises(ValueError, match="method='approx'"):
+        experiment.Job(chi=0.6, approx=fomcon)
+    with pytest.raises(ValueError, match="ApproxSettings"):
+        experiment.Job(chi=0.6, method="approx", approx="oustaloup")
+    args = ["sweep", "--chi", "0.6", "--pop", "4", "--gens", "0", "--out", str(tmp_path),
+            "--workers", "1", "--no-progress"]
+    for bad in (["--approx", "oustaloup:1e-3:1e3:5"], ["--method", "approx", "--approx", "x"]):
+        with pytest.raises(SystemExit) as exc:
+            main(args + bad)
+        assert exc.value.code == 2
+        err = capsys.readouterr().err
+        assert "--approx" in err and len(err.strip().splitlines()) == 1
