@@ -161,13 +161,13 @@ DEVIATION_SWEEP = SweepSpec("deviation", chis=(0.2, 0.6, 1.0, 1.4, 1.8), seeds=7
                             make_target="make sweep-deviation",
                             job_options={"objective": "deviation"})
 #: The paper's route, the GA on the approximated loop (``make sweep-approx``):
-#: 3 chi x 2 seeds with Oustaloup N = 5 on [1e-3, 1e3] rad/s (FOMCON's
+#: 3 chi x 5 seeds with Oustaloup N = 5 on [1e-3, 1e3] rad/s (FOMCON's
 #: default) and with the simulator's default fit.
 APPROX_SWEEPS: dict[str, SweepSpec] = {
-    "oustaloup": SweepSpec("approx", chis=_FEW, seeds=2, make_target="make sweep-approx",
+    "oustaloup": SweepSpec("approx", chis=_FEW, seeds=5, make_target="make sweep-approx",
                            job_options={"method": "approx",
                                         "approx": ApproxSettings("oustaloup", 1e-3, 1e3, 5)}),
-    "fit": SweepSpec("approx", chis=_FEW, seeds=2, make_target="make sweep-approx",
+    "fit": SweepSpec("approx", chis=_FEW, seeds=5, make_target="make sweep-approx",
                      job_options={"method": "approx"}),
 }
 
