@@ -84,7 +84,7 @@ sweep-deviation: $(STAMP)
 sweep-approx: $(STAMP)
 	$(PY) -m fosp_utils sweep --method approx --approx oustaloup:1e-3:1e3:5 \
 	  --chi 0.6 1.0 1.4 --seeds 5 --out $(RESULTS)/approx $(SWEEP_ARGS)
-	$(PY) -m fosp_utils sweep --method approx --chi 0.6 1.0 1.4 --seeds 5 \
+	$(PY) -m fosp_utils sweep --method approx --chi 0.6 1.0 1.4 --seeds 3 \
 	  --out $(RESULTS)/approx $(SWEEP_ARGS)
 
 results: sweep sweep-seeds sweep-mutation sweep-converge sweep-deviation sweep-approx

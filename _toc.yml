@@ -13,6 +13,7 @@ parts:
       - file: notebooks/03-moga
       - file: notebooks/04-pareto-fronts
       - file: notebooks/05-does-chi-win
+      - file: notebooks/05b-testing-the-verdict
   - caption: Beyond the paper
     numbered: true
     chapters:

@@ -162,12 +162,13 @@ DEVIATION_SWEEP = SweepSpec("deviation", chis=(0.2, 0.6, 1.0, 1.4, 1.8), seeds=7
                             job_options={"objective": "deviation"})
 #: The paper's route, the GA on the approximated loop (``make sweep-approx``):
 #: 3 chi x 5 seeds with Oustaloup N = 5 on [1e-3, 1e3] rad/s (FOMCON's
-#: default) and with the simulator's default fit.
+#: default), 3 chi x 3 seeds with the simulator's default fit (about 8 times
+#: dearer per evaluation than the exact loop).
 APPROX_SWEEPS: dict[str, SweepSpec] = {
     "oustaloup": SweepSpec("approx", chis=_FEW, seeds=5, make_target="make sweep-approx",
                            job_options={"method": "approx",
                                         "approx": ApproxSettings("oustaloup", 1e-3, 1e3, 5)}),
-    "fit": SweepSpec("approx", chis=_FEW, seeds=5, make_target="make sweep-approx",
+    "fit": SweepSpec("approx", chis=_FEW, seeds=3, make_target="make sweep-approx",
                      job_options={"method": "approx"}),
 }
 
