@@ -21,6 +21,8 @@ parts:
       - file: notebooks/07-stability
       - file: notebooks/08-robustness
       - file: notebooks/09-baselines
+      - file: notebooks/10-your-plant
+      - file: notebooks/11-across-the-class
       - file: book/verdict
   - caption: Appendices
     chapters:

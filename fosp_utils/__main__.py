@@ -25,12 +25,14 @@ import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from fosp_utils import cli_export, cli_identify
+from fosp_utils import cli_export, cli_identify, cli_tune
+from fosp_utils.experiment import MAX_SEED_INDEX, MAX_SEEDS
 
 __all__ = ["main", "build_parser", "COMMANDS", "LIMITS"]
 
-#: Upper bounds of the sweep's counts (documented in ``sweep --help``).
-LIMITS = {"seeds": 100_000, "first_seed": 10**9, "workers": 1024, "retries": 100,
+#: Upper bounds of the sweep's counts (documented in ``sweep --help``); the
+#: seed bounds are the job grid's own.
+LIMITS = {"seeds": MAX_SEEDS, "first_seed": MAX_SEED_INDEX, "workers": 1024, "retries": 100,
           "pop": 100_000, "gens": 100_000}
 
 
@@ -285,6 +287,7 @@ COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None],
     "sweep": (_add_sweep, _run_sweep),
     "identify": (cli_identify.add_arguments, cli_identify.run),
     "export": (cli_export.add_arguments, cli_export.run),
+    "tune": (cli_tune.add_arguments, cli_tune.run),
 }
 
 
@@ -299,7 +302,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 COMMAND_HELP = {"sweep": "MO-GA sweep over chi (the paper's Sec. 4 experiment)",
-                "identify": cli_identify.HELP, "export": cli_export.HELP}
+                "identify": cli_identify.HELP, "export": cli_export.HELP,
+                "tune": cli_tune.HELP}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -35,8 +35,8 @@ def toy_jobs(**kw):
     return sweep.make_jobs((0.4, 1.2), 2, settings=SHORT, objective="toy", **kw)
 
 
-@pytest.fixture(scope="module")
-def shared_client():
+def _client():
+    """A client of a fresh 2-worker LocalCluster, closed with its cluster afterwards."""
     cluster = cluster_mod.start_local_cluster(2)
     client = distributed.Client(cluster, timeout=TIMEOUT)
     try:
@@ -45,19 +45,17 @@ def shared_client():
     finally:
         client.close()
         cluster.close()
+
+
+@pytest.fixture(scope="module")
+def shared_client():
+    yield from _client()
 
 
 @pytest.fixture
 def own_client():
-    """A fresh 2-worker LocalCluster for tests that kill or patch workers."""
-    cluster = cluster_mod.start_local_cluster(2)
-    client = distributed.Client(cluster, timeout=TIMEOUT)
-    try:
-        client.wait_for_workers(2, timeout=TIMEOUT)
-        yield client
-    finally:
-        client.close()
-        cluster.close()
+    """A cluster of its own, for tests that kill or patch workers."""
+    yield from _client()
 
 
 class PatchToy(distributed.WorkerPlugin):
@@ -287,3 +285,14 @@ def test_package_and_default_sweep_work_without_dask(tmp_path):
          "local-cluster"], capture_output=True, text=True, timeout=TIMEOUT)
     assert proc.returncode == 0, proc.stderr
     assert "dask" in proc.stderr and "distributed" in proc.stderr
+
+
+def test_cli_local_cluster_matches_pool_for_nsga2(tmp_path, capsys):
+    # The nsga2 engine (DEAP operators) draws from a private Random, so dask's
+    # own use of the global `random` cannot change its files.
+    args = ["sweep", "--engine", "nsga2", "--objective", "toy", "--chi", "0.6", "1.0", "1.4",
+            "1.8", "--pop", "8", "--gens", "4", "--no-progress", "--workers", "2"]
+    assert main(args + ["--out", str(tmp_path / "pool")]) == 0
+    assert main(args + ["--out", str(tmp_path / "dask"), "--scheduler", "local-cluster"]) == 0
+    a = tree(tmp_path / "pool")
+    assert len(a) == 4 and a == tree(tmp_path / "dask")
