@@ -167,8 +167,8 @@ DEVIATION_SWEEP = SweepSpec("deviation", chis=(0.2, 0.6, 1.0, 1.4, 1.8), seeds=7
                             job_options={"objective": "deviation"})
 #: The paper's route, the GA on the approximated loop (``make sweep-approx``):
 #: 3 chi x 5 seeds with Oustaloup N = 5 on [1e-3, 1e3] rad/s (FOMCON's
-#: default), 3 chi x 3 seeds with the simulator's default fit (about 8 times
-#: dearer per evaluation than the exact loop).
+#: default), 3 chi x 3 seeds with the simulator's default fit (about 17 times
+#: dearer per evaluation than the exact loop; Oustaloup's about 10 times).
 APPROX_SWEEPS: dict[str, SweepSpec] = {
     "oustaloup": SweepSpec("approx", chis=_FEW, seeds=5, make_target="make sweep-approx",
                            job_options={"method": "approx",
