@@ -85,4 +85,29 @@ sweep-class: $(STAMP)
 	$(PY) -m fosp_utils sweep --plant 1,20,6 --t-r 7.5 --t-d 750 --t-end 1500 $(CLASS_SEEDS) --out $(CLASS_OUT)/n6 $(SWEEP_ARGS)
 	$(PY) -m fosp_utils sweep --plant 1,20,8 --t-r 10 --t-d 1000 --t-end 2000 $(CLASS_SEEDS) --out $(CLASS_OUT)/n8 $(SWEEP_ARGS)
 
-results: sweep sweep-seeds sweep-mutation your-plant sweep-class
+results: sweep sweep-seeds sweep-mutation your-plant sweep-class sweep-converge sweep-deviation \
+  sweep-approx
+
+# Chapter 5b (issue 13 sec. 4-6): convergence, the deviation objective, the
+# approximated loop. Sized to fit together in about 6 minutes on two quiet
+# cores (the chapter states the sizes and why). Results go under $(FOSP_RESULTS)
+# if set, else results/.
+RESULTS ?= $(or $(FOSP_RESULTS),results)
+CONVERGE_ARGS := --chi 0.6 1.0 1.4 --seeds 3
+.PHONY: sweep-converge sweep-deviation sweep-approx
+sweep-converge: $(STAMP)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --gens 100 --out $(RESULTS)/converge $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --gens 100 --engine nsga2 \
+	  --out $(RESULTS)/converge $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep $(CONVERGE_ARGS) --engine nsga2 --out $(RESULTS)/converge $(SWEEP_ARGS)
+
+sweep-deviation: $(STAMP)
+	$(PY) -m fosp_utils sweep --objective deviation --chi 0.2 0.6 1.0 1.4 1.8 --seeds 7 \
+	  --out $(RESULTS)/deviation $(SWEEP_ARGS)
+
+sweep-approx: $(STAMP)
+	$(PY) -m fosp_utils sweep --method approx --approx oustaloup:1e-3:1e3:5 \
+	  --chi 0.6 1.0 1.4 --seeds 5 --out $(RESULTS)/approx $(SWEEP_ARGS)
+	$(PY) -m fosp_utils sweep --method approx --chi 0.6 1.0 1.4 --seeds 3 \
+	  --out $(RESULTS)/approx $(SWEEP_ARGS)
+
