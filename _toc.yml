@@ -13,7 +13,9 @@ parts:
       - file: notebooks/03-moga
       - file: notebooks/04-pareto-fronts
       - file: notebooks/05-does-chi-win
-      - file: notebooks/05b-testing-the-verdict
+        sections:
+          # A section of chapter 5, so that the chapters after it keep their numbers.
+          - file: notebooks/05b-testing-the-verdict
   - caption: Beyond the paper
     numbered: true
     chapters:
