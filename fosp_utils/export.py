@@ -102,9 +102,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 import scipy.linalg
@@ -115,6 +113,7 @@ from fosp_utils._validate import check_positive, check_real
 from fosp_utils.approx import ApproxSettings, approx_core, approx_lag
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
+from fosp_utils.store import write_atomic
 
 __all__ = [
     "SOSBlock",
@@ -542,23 +541,8 @@ def controller_document(ctrl: ExportedController, report: dict | None = None,
 
 
 def write_json(path: str | os.PathLike[str], doc: dict) -> None:
-    """Write ``doc`` atomically (temp file in the same folder, fsync, rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(json.dumps(doc, indent=1, allow_nan=False) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        # mkstemp creates the file private (0600); a controller file is for sharing.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``doc`` as strict JSON, atomically (:func:`fosp_utils.store.write_atomic`)."""
+    write_atomic(path, (json.dumps(doc, indent=1, allow_nan=False) + "\n").encode("utf-8"))
 
 
 def _check_limits(u_min: float, u_max: float) -> tuple[float, float]:

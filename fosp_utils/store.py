@@ -128,6 +128,7 @@ __all__ = [
     "encode",
     "result_document",
     "write_result",
+    "write_atomic",
     "load_document",
     "read_result",
     "decode_tables",
@@ -334,20 +335,28 @@ def _tmp_name(path: Path) -> Path:
 
 
 def write_result(path: str | os.PathLike[str], doc: dict[str, object]) -> None:
-    """Write ``doc`` atomically: a temp file beside ``path``, fsync, ``os.replace``.
+    """Write ``doc`` atomically (:func:`write_atomic`) as strict JSON.
 
-    The text is strict JSON (a non-finite float raises ``ValueError`` before
-    anything is written); the file's mode is ``0o666`` less the umask.
+    A non-finite float raises ``ValueError`` before anything is written.
+    """
+    write_atomic(path, (_dumps(doc) + "\n").encode("utf-8"))
+
+
+def write_atomic(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically: a temp file beside it, fsync, ``os.replace``.
+
+    A reader sees the old file or the new one, never a part; the temp file
+    carries its writer's process id, so a live sweep never removes it. The
+    file's mode is ``0o666`` less the umask, like any file a program creates.
     """
     path = Path(path)
-    text = (_dumps(doc) + "\n").encode("utf-8")
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = _tmp_name(path)
     # os.open applies the umask (tempfile.mkstemp would force 0600).
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with os.fdopen(fd, "wb") as fh:
-            fh.write(text)
+            fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)

@@ -85,7 +85,6 @@ import io
 import json
 import math
 import os
-import tempfile
 import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -106,6 +105,7 @@ from fosp_utils.experiment import (
 from fosp_utils.models import Plant
 from fosp_utils.moga import ENGINES, PAPER_SPACE, DesignSpace, GASettings, nondominated_mask
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
+from fosp_utils.store import write_atomic
 
 __all__ = [
     "ConfigError",
@@ -598,22 +598,6 @@ class TuneResult:
     directory: Path
 
 
-def _atomic_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=path.suffix, dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
 def _num(v: float) -> float | str:
     return v if math.isfinite(v) else ("inf" if v > 0 else "-inf") if not math.isnan(v) \
         else "nan"
@@ -781,10 +765,10 @@ def write_report(out: str | os.PathLike[str], cfg: TuneConfig, choice: Choice,
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     report = build_report(cfg, choice, table, tag)
-    _atomic_bytes(out / "fronts.png", _fronts_figure(cfg, table, choice))
-    _atomic_bytes(out / "response.png", _response_figure(cfg, choice))
-    _atomic_bytes(out / "report.md", _markdown(report).encode("utf-8"))
-    _atomic_bytes(out / "report.json",
+    write_atomic(out / "fronts.png", _fronts_figure(cfg, table, choice))
+    write_atomic(out / "response.png", _response_figure(cfg, choice))
+    write_atomic(out / "report.md", _markdown(report).encode("utf-8"))
+    write_atomic(out / "report.json",
                   (json.dumps(report, indent=1, allow_nan=False) + "\n").encode("utf-8"))
     return report
 
