@@ -93,6 +93,7 @@ class PatchToy(distributed.WorkerPlugin):
         s.toy = factory
 
 
+@pytest.mark.slow
 def test_local_cluster_files_equal_pool_files(shared_client, tmp_path):
     jobs = toy_jobs()
     # The real objective too, kept tiny: 8 evaluations per job.
@@ -107,6 +108,7 @@ def test_local_cluster_files_equal_pool_files(shared_client, tmp_path):
     assert shared_client.status == "running"  # a borrowed client stays open
 
 
+@pytest.mark.slow
 def test_resume_across_executors(shared_client, tmp_path):
     jobs, out = toy_jobs(), tmp_path / "resumed"
     sweep.run_sweep(jobs[:3], out, workers=2, progress=False)  # the pool did three
@@ -138,6 +140,7 @@ def test_check_refuses_workers_with_other_code(shared_client):
         ex.check(other, sweep.package_versions())
 
 
+@pytest.mark.slow
 def test_killed_worker_mid_sweep_still_gives_identical_files(own_client, tmp_path):
     jobs = toy_jobs()
     marker = tmp_path / "killed-once"
@@ -153,6 +156,7 @@ def test_killed_worker_mid_sweep_still_gives_identical_files(own_client, tmp_pat
     assert tree(tmp_path / "dask") == tree(tmp_path / "pool")
 
 
+@pytest.mark.slow
 def test_always_failing_job_is_reported_and_others_written(own_client, tmp_path, capsys):
     own_client.register_plugin(PatchToy((0.4, 1), "raise"), name="patch")
     out = tmp_path / "out"
@@ -173,6 +177,7 @@ def test_always_failing_job_is_reported_and_others_written(own_client, tmp_path,
     assert exc.value.code == 2
 
 
+@pytest.mark.slow
 def test_cli_local_cluster_matches_pool(tmp_path, capsys):
     args = ["sweep", "--objective", "zdt1", "--chi", "0.4", "1.2", "--seeds", "2",
             "--pop", "8", "--gens", "2", "--no-progress", "--workers", "2"]
@@ -222,6 +227,7 @@ def _spawned_children():
     return kids
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/proc/self/stat"), reason="needs /proc")
 def test_pool_restarts_after_a_worker_dies(tmp_path):
     job = toy_jobs()[0]
@@ -287,6 +293,7 @@ def test_package_and_default_sweep_work_without_dask(tmp_path):
     assert "dask" in proc.stderr and "distributed" in proc.stderr
 
 
+@pytest.mark.slow
 def test_cli_local_cluster_matches_pool_for_nsga2(tmp_path, capsys):
     # The nsga2 engine (DEAP operators) draws from a private Random, so dask's
     # own use of the global `random` cannot change its files.

@@ -70,6 +70,7 @@ def _workers(pid):
     return _wait_for(lambda: (k := _children(pid)) and len(k) >= 2 and k)
 
 
+@pytest.mark.slow
 def test_workers_exit_when_the_cli_is_killed(tmp_path):
     proc = _start_cli(tmp_path)
     try:
@@ -83,6 +84,7 @@ def test_workers_exit_when_the_cli_is_killed(tmp_path):
             proc.kill()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status):
     proc = _start_cli(tmp_path)

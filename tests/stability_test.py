@@ -436,6 +436,7 @@ def _population(n, seed, chis):
     (Plant(1.2, 22.0, 4.4), PAPER, [0.3, 1.1, 2.5, 4.0], 3),  # mismatch; 4.0 = nm merges
     (Plant(-0.8, 15.0, 3.0), Plant(-1.0, 15.0, 3.0), [0.5, 1.5, 3.0], 4),  # K < 0
 ])
+@pytest.mark.slow
 def test_batch_equals_check_stability_design_by_design(plant, model, chis, seed):
     designs = _population(700, seed, chis)
     designs.insert(5, Design(5.0, 0.5, 1.9, 1.9))  # the paper's unstable example

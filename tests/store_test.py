@@ -131,6 +131,7 @@ CHILD = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", sorted(CORRUPT))
 def test_every_corrupt_kind_is_moved_aside_recomputed_and_reported(tmp_path, kind):
     clean = tmp_path / "clean"
@@ -230,6 +231,7 @@ def test_written_files_are_strict_json_with_umask_modes(tmp_path):
     assert not list(tmp_path.glob("*x.json*"))
 
 
+@pytest.mark.slow
 def test_a_claimed_job_is_waited_for_not_computed_twice(tmp_path):
     # Another process claims job 0 and writes its temp file, then, after this
     # process's sweep has started, writes the result and lets go.
@@ -263,6 +265,7 @@ def test_a_claimed_job_is_waited_for_not_computed_twice(tmp_path):
     assert store.inspect(jobs[0], jobs[0].path(tmp_path)).status == "cached"
 
 
+@pytest.mark.slow
 def test_concurrent_cli_sweeps_compute_each_job_once(tmp_path):
     args = [sys.executable, "-m", "fosp_utils", "sweep", "--objective", "toy", "--chi", "1.0",
             "--seeds", "40", "--pop", "8", "--gens", "2", "--workers", "1", "--no-progress"]
@@ -291,6 +294,7 @@ def _hash_of(pkg_parent):
                           text=True, timeout=TIMEOUT, check=True, cwd=pkg_parent).stdout.strip()
 
 
+@pytest.mark.slow
 def test_editing_executors_cli_or_store_leaves_results_current(tmp_path):
     shutil.copytree(ROOT / "fosp_utils", tmp_path / "fosp_utils",
                     ignore=shutil.ignore_patterns("__pycache__"))
@@ -343,6 +347,7 @@ LOADED = textwrap.dedent("""
 """)
 
 
+@pytest.mark.slow
 def test_every_module_a_job_runs_is_in_the_result_hash():
     # A module that a job imports but the hash leaves out could change a
     # number without making stored results stale; a new module must be

@@ -68,6 +68,7 @@ def test_byte_identical_across_workers_and_chi_subsets(tmp_path):
     assert solo and all(one[k] == v for k, v in solo.items())
 
 
+@pytest.mark.slow
 def test_resume_after_a_killed_run_reuses_finished_jobs(tmp_path):
     jobs = toy_jobs()
     # The "killed" run: two of four jobs finished, plus the temp file of a
@@ -247,6 +248,7 @@ def test_counts_and_options_are_bounded(tmp_path, capsys, flag, value, name):
     assert not list(tmp_path.rglob("*.json"))
 
 
+@pytest.mark.slow
 def test_a_billion_seeds_is_refused_at_once_without_building_jobs(tmp_path):
     # Under a 1 GiB address-space limit the old CLI, which built every job
     # first, ran out of memory; now the bound is checked before any job exists.
@@ -276,6 +278,7 @@ def test_run_sweep_consumes_jobs_lazily(tmp_path):
     assert report.count("computed") == len(jobs) == len(seen)
 
 
+@pytest.mark.slow
 def test_default_cli_config_keeps_the_folder_hash_and_plant_options_change_it(tmp_path, capsys):
     # The tag of the paper's sweep as computed by the code before the split
     # (and so the name of the folder the stored results are in).
