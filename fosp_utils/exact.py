@@ -61,7 +61,7 @@ from numpy.typing import NDArray
 
 from fosp_utils.invlap import FourierSeries, Talbot
 from fosp_utils.metrics import trapezoid
-from fosp_utils.models import Design, Plant
+from fosp_utils.models import Design, Plant, predictor_responses
 from fosp_utils.scenario import Scenario
 
 __all__ = [
@@ -350,17 +350,10 @@ def _blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
 
 
 def _compute_blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blocks:
-    # The same operations, in the same order, as models.loop_responses, so that
-    # the batched engine reproduces the one-design results bit for bit.
+    # The predictor of models.loop_responses itself, so that the batched engine
+    # reproduces the one-design results bit for bit.
     s = grid.s
-    lm = np.log1p(model.T * s)
-    gp1 = model.K * np.exp(-chi * lm)
-    x = -(model.n - chi) * lm
-    gp2 = np.exp(x)
-    one_minus_gp2 = 1.0 - gp2
-    small = np.abs(x) < 0.5
-    if np.any(small):
-        one_minus_gp2[small] = -np.expm1(x[small])
+    gp1, gp2, one_minus_gp2 = predictor_responses(s, chi, model)
     g3 = gp1 * one_minus_gp2
     perfect = model == plant
     g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
