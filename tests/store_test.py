@@ -364,12 +364,17 @@ def test_every_module_a_job_runs_is_in_the_result_hash():
 # SHA-256 (first 16 hex digits) of the files the code before the split into
 # experiment/store/executors wrote for these jobs (computed with that code),
 # with the two lines that must differ (the code hash and the checksum over
-# it) left out.
+# it) left out. Only jobs whose numbers are plain Python arithmetic: an exact
+# job's last bits depend on the CPU, because numpy and OpenBLAS choose their
+# SIMD kernels (exp, log, FFT, dot products) per CPU at run time. The digest of
+# the ("evaluate", 0.6, 0, 4, 1) job taken on the machine of 2026-12-15 does
+# not match on the AMD EPYC of 2026-12-18 (no AVX-512), whichever OpenBLAS
+# core type is forced, so that job is checked against the engine on the
+# machine that runs the test instead (next test).
 BEFORE_SPLIT = {
     ("toy", 0.4, 0, 8, 3): "e10d540e34f2dfd2",
     ("toy", 1.6, 1, 8, 3): "56d41a4eefc51931",
     ("zdt1", 1.2, 0, 8, 3): "c6edbf29ab9ef628",
-    ("evaluate", 0.6, 0, 4, 1): "a167b6da411f1397",
 }
 
 
@@ -382,3 +387,17 @@ def test_files_are_byte_identical_to_the_code_before_the_split(tmp_path, key):
     lines = [ln for ln in job.path(tmp_path).read_text().splitlines()
              if "source_sha256" not in ln and "payload_sha256" not in ln]
     assert hashlib.sha256("\n".join(lines).encode()).hexdigest()[:16] == BEFORE_SPLIT[key]
+
+
+def test_an_exact_job_file_holds_the_engines_numbers_bit_for_bit(tmp_path):
+    from fosp_utils import evaluate
+
+    job = experiment.Job(chi=0.6, seed_index=0, objective="evaluate",
+                         settings=GASettings(pop_size=4, generations=1))
+    sweep.run_sweep([job], tmp_path, progress=False)
+    ev = store.read_result(job.path(tmp_path))["evaluations"]
+    assert len(ev["kp"]) == 8
+    for kp, ki, lam, itae, energy in zip(*(ev[k] for k in ("kp", "ki", "lam", "itae", "energy")),
+                                         strict=True):
+        e = evaluate(float(kp), float(ki), float(lam), 0.6)
+        assert (e.itae, e.energy) == (itae, energy)
