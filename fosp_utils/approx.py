@@ -496,6 +496,19 @@ def approx_lag(T: float, order: float, gain: float, settings: ApproxSettings) ->
     T = check_positive("T", T)
     order = check_positive("order", order)
     gain = check_real("gain", gain)
+    if not isinstance(settings, ApproxSettings):
+        raise ValueError(f"settings must be an ApproxSettings, got {settings!r}")
+    return _approx_lag(T, order, gain, settings)
+
+
+# A GA job keeps chi, plant and model fixed, so the three lags of a design
+# (Gp1, the model and the plant) repeat for every design of the job; building
+# them took a fifth of an approximated evaluation. Callers only combine the
+# returned object into new ones (series, parallel, scaling), never mutate it.
+@lru_cache(maxsize=256)
+def _approx_lag(
+    T: float, order: float, gain: float, settings: ApproxSettings
+) -> control.StateSpace:
     m = math.floor(order)
     f = order - m
     core = approx_core(-f, T * settings.wb, T * settings.wh, settings)

@@ -246,20 +246,28 @@ def _zoh_and_energy(
 
 
 def _propagate(M: NDArray, z0: NDArray, steps: int) -> NDArray:
-    """States ``z_0 .. z_steps`` of ``z_{k+1} = M z_k``, vectorised in blocks."""
+    """States ``z_0 .. z_steps`` of ``z_{k+1} = M z_k``, vectorised in blocks.
+
+    With ``P_j = M**j`` for ``j < L``, block ``b`` starts at ``s_b = M**(bL) z_0``
+    and holds ``P_j s_b``. The starts are a short sequential chain; all states
+    then come from one matrix product ``S P'`` of the stacked starts with the
+    stacked powers, instead of one small product per block.
+    """
     L = min(_BLOCK, steps + 1)
-    powers = np.empty((L, *M.shape))
-    powers[0] = np.eye(M.shape[0])
+    n = M.shape[0]
+    powers = np.empty((L, n, n))
+    powers[0] = np.eye(n)
     for j in range(1, L):
         powers[j] = M @ powers[j - 1]
     ML = M @ powers[-1]
-    out = np.empty((steps + 1, M.shape[0]))
+    blocks = -(-(steps + 1) // L)
+    starts = np.empty((blocks, n))
     z = z0
-    for start in range(0, steps + 1, L):
-        stop = min(start + L, steps + 1)
-        out[start:stop] = powers[: stop - start] @ z
+    for b in range(blocks):
+        starts[b] = z
         z = ML @ z
-    return out
+    out = starts @ powers.reshape(L * n, n).T
+    return out.reshape(blocks * L, n)[: steps + 1]
 
 
 def simulate_approx(
@@ -330,8 +338,8 @@ def simulate_approx(
     M, Q = _zoh_and_energy(A, B, C[1:2], D[1:2], scenario.dt)
     t = scenario.time()
     n = A.shape[0]
+    Z = np.empty((t.size, n + 2))
     z = np.zeros(n + 2)
-    pieces = []
     # Inputs are constant between the event indices, so each segment is one
     # homogeneous recursion of the augmented state (x, r, d).
     events = [0, round(scenario.t_r / scenario.dt), round(scenario.t_d / scenario.dt), t.size - 1]
@@ -342,14 +350,16 @@ def simulate_approx(
         z = z.copy()
         z[n:] = (r, d)
         seg = _propagate(M, z, k1 - k0)
-        pieces.append(seg[:-1])
+        Z[k0:k1] = seg[:-1]
         z = seg[-1]
-    z_last = z.copy()
-    z_last[n:] = levels[-1]
-    Z = np.vstack([*pieces, z_last])
+    Z[-1] = z
+    Z[-1, n:] = levels[-1]
     H = np.hstack([C, D])
     out = Z @ H.T
-    energy = float(np.einsum("ki,ij,kj->", Z[:-1], Q, Z[:-1]))
+    # sum_k z_k' Q z_k as one matrix product and an elementwise sum: a
+    # three-operand einsum runs as an unblocked C loop and took 40 % of a call.
+    Zk = Z[:-1]
+    energy = float(np.sum((Zk @ Q) * Zk))
     return ApproxResult(t, out[:, 0], out[:, 1], scenario.reference(t), energy, blocks, sys,
                         scenario.disturbance(t))
 
