@@ -100,8 +100,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -113,6 +113,12 @@ from fosp_utils._validate import (
     check_real,
 )
 from fosp_utils.models import LAMBDA_RANGE
+
+# python-control, with the matplotlib and scipy.signal it imports, is most of
+# the cost of importing this package, and the exact engine never needs it: the
+# functions that build state-space objects import it themselves.
+if TYPE_CHECKING:
+    import control
 
 __all__ = [
     "ApproxSettings",
@@ -419,6 +425,8 @@ def zpk_ss(zeros: NDArray, poles: NDArray, gain: float) -> control.StateSpace:
         row[i] += c[i]
         feed = d[i] * feed
     C[0, :] = gain * row
+    import control
+
     return control.ss(A, B, C, np.array([[gain * feed]]))
 
 
@@ -514,6 +522,8 @@ def _approx_lag(
     core = approx_core(-f, T * settings.wb, T * settings.wh, settings)
     z, p, k = _core_in_s_lag(core, T)
     frac = zpk_ss(z, p, k)
+    import control
+
     sys = frac if m == 0 else control.series(frac, _lag_sections(T, m))
     # The factor form is exactly 1 at s = 0 in exact arithmetic; correct the
     # rounding so that Km is met to the last bit: a DC error in Gp1 leaves an
@@ -554,4 +564,6 @@ def approx_fopi(kp: float, ki: float, lam: float, settings: ApproxSettings) -> c
     core = approx_core(lam - 1.0, a / settings.wh, a / settings.wb, settings)
     z, p, k = _core_in_s_inverse(core, a)
     integrator = zpk_ss(np.array([-a]), np.array([0.0]), 1.0)
+    import control
+
     return control.series(zpk_ss(z, p, k), integrator) * kp**lam

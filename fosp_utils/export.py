@@ -106,7 +106,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
-import scipy.signal
 from numpy.typing import NDArray
 
 from fosp_utils._validate import check_positive, check_real
@@ -226,6 +225,8 @@ def _lag_block(T: float, order: float, gain: float, settings: ApproxSettings, dt
         dc *= g
     # Every normalised factor (core pair or 1/(T s + 1)) is 1 at s = 0, so the
     # block's DC gain is met exactly by dividing by the mapped factors' DC.
+    import scipy.signal  # imported here: it is a second or so of the package's import time
+
     sos = scipy.signal.zpk2sos(np.array(zeros), np.array(poles), 1.0)
     return SOSBlock(sos, gain / dc)
 
@@ -253,6 +254,8 @@ def _fopi_block(kp: float, ki: float, lam: float, settings: ApproxSettings, dt: 
     gain *= ki_d
     integ = np.array([[1.0, -zi, 0.0, 1.0, -1.0, 0.0]])
     if zeros:
+        import scipy.signal
+
         sos = np.vstack([scipy.signal.zpk2sos(np.array(zeros), np.array(poles), 1.0), integ])
     else:
         sos = integ

@@ -18,14 +18,19 @@ exact ones are :func:`fosp_utils.stability.check_stability`'s.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fosp_utils._validate import check_choice
 from fosp_utils.models import Design, Plant, _plants, as_design, loop_responses
+
+# python-control (with the matplotlib and scipy.signal it imports) is most of
+# the cost of importing this package; the exact engine never needs it, so it
+# is imported where a function returns or reads one of its objects.
+if TYPE_CHECKING:
+    import control
 
 __all__ = ["loop_frd", "closed_loop_frd", "TimeResult", "DEFAULT_OMEGA", "CLOSED_LOOP_MAPS"]
 
@@ -92,6 +97,8 @@ def loop_frd(
     lr = loop_responses(1j * w, design, plant=plant, model=model)
     perfect = model is None or model == plant
     L = lr.Gc * lr.Gp1 if perfect else lr.Gc * (lr.G + lr.G3)
+    import control
+
     return control.frd(L, w)
 
 
@@ -125,8 +132,12 @@ def closed_loop_frd(
     w = _omega(omega)
     lr = loop_responses(1j * w, design, plant=plant, model=model)
     if map is not None:
+        import control
+
         return control.frd(getattr(lr, map), w)
     data = np.array([[lr.yr, lr.yd], [lr.ur, lr.ud]])
+    import control
+
     return control.frd(data, w, inputs=["r", "d"], outputs=["y", "u"])
 
 
@@ -170,6 +181,8 @@ class TimeResult(Protocol):
         inputs = None
         if given:
             inputs = np.stack([np.broadcast_to(v, y.shape) for _, v in given])
+        import control
+
         return control.TimeResponseData(
             self.t,
             outputs,

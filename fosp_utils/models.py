@@ -30,13 +30,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import control
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fosp_utils._validate import check_half_open, check_open_interval, check_positive, check_real
+
+if TYPE_CHECKING:  # python-control is imported where it is used (see fosp_utils.lti)
+    import control
 
 __all__ = [
     "Plant",
@@ -114,6 +116,8 @@ class Plant:
                 "(T s + 1)**n is irrational for a non-integer order (use Plant.response "
                 "for the exact frequency response or fosp_utils.approx.approx_lag)"
             )
+        import control
+
         den = np.poly1d([self.T, 1.0]) ** n
         return control.tf([self.K], den.coeffs.tolist())
 
