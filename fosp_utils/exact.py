@@ -23,7 +23,9 @@ the grid, the abscissae of both inversions and the quadrature rule
 those abscissae (:func:`_blocks`). A GA job keeps chi, plant and model fixed,
 so what remains per design is one complex logarithm and one exponential per
 abscissa (the controller), the loop algebra, one inverse real FFT per map and
-the short-time Talbot sums.
+the short-time Talbot sums. ``U/D = -Y/R`` is not inverted but negated
+(:data:`_DERIVED`), and the scratch arrays are reused from chunk to chunk
+(:class:`_Workspace`): fresh ones cost a page fault per page.
 
 Self-check
 ----------
@@ -50,6 +52,7 @@ longer than :data:`MAX_FFT`.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -258,6 +261,20 @@ def _check_spacing(events: list[_Event], t_end: float, t_short: float) -> None:
             )
 
 
+#: Maps obtained from another without an inversion: ``U/D = -G U/R = -Y/R``.
+#: Negation is exact and every step of the inversion is odd in its input
+#: (products, sums, the FFT, the tail's differences and the Talbot sums), so
+#: ``-step(Y/R)`` equals the inverted ``U/D`` bit for bit (up to the sign of an
+#: exact zero), at a quarter less inversion work.
+_DERIVED = {"ud": "yr"}
+
+
+def _map_order(maps: set[str]) -> list[str]:
+    """The maps to invert (sorted), then those derived from them by negation."""
+    derived = sorted(m for m in maps if _DERIVED.get(m) in maps)
+    return sorted(maps - set(derived)) + derived
+
+
 @dataclass(frozen=True, eq=False)
 class _Grid:
     """Everything of one scenario and settings that does not depend on the design."""
@@ -268,7 +285,8 @@ class _Grid:
     n_grid: int
     n_tau: int
     events: list
-    maps: list
+    maps: list  # inverted maps first (n_inverted of them), then the derived ones
+    n_inverted: int
     fourier: FourierSeries
     talbot: Talbot
     s: NDArray  # all abscissae: Fourier, then Talbot (time-major)
@@ -313,13 +331,14 @@ def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
         tw = e.time + tau_q
         earlier = [(o, (tw - o.time) / dt) for o in events if o.time < e.time]
         window.append((tw, scenario.reference(tw), earlier))
+    maps = _map_order({m for e in events for m in (e.y_map, e.u_map)})
     bounds = [e.index + js for e in events]
     ends = [e.index for e in events[1:]] + [n_grid - 1]
     for arr in (s, tau_q, w_q, t):
         arr.setflags(write=False)
     return _Grid(
         dt=dt, k=k, js=js, n_grid=n_grid, n_tau=n_tau, events=events,
-        maps=sorted({m for e in events for m in (e.y_map, e.u_map)}),
+        maps=maps, n_inverted=sum(m not in _DERIVED or _DERIVED[m] not in maps for m in maps),
         fourier=fourier, talbot=talbot, s=s, inv_s=1.0 / s, nf=s_f.size,
         talbot_shape=s_t.shape, n_tg=tau_grid.size, tau_q=tau_q, w_q=w_q, tau_t=tau_t,
         t=t, ref=scenario.reference(t), window=window,
@@ -334,6 +353,7 @@ class _Blocks(NamedTuple):
     g: NDArray
     neg_g: NDArray
     g3: NDArray
+    h: NDArray  # g + g3, the loop's H (unused with a perfect model)
     perfect: bool
 
 
@@ -357,7 +377,7 @@ def _compute_blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blo
     g3 = gp1 * one_minus_gp2
     perfect = model == plant
     g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
-    return _Blocks(gp1, g, -g, g3, perfect)
+    return _Blocks(gp1, g, -g, g3, g + g3, perfect)
 
 
 _cached_blocks = lru_cache(maxsize=32)(_compute_blocks)
@@ -366,21 +386,72 @@ _cached_blocks = lru_cache(maxsize=32)(_compute_blocks)
 # --------------------------------------------------------------------------- steps
 
 
-def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray) -> NDArray:
-    """``H(s)/s`` of every needed map, shape ``(designs, maps, abscissae)``."""
+class _Workspace:
+    """Scratch arrays reused from chunk to chunk and, for small grids, call to call.
+
+    A fresh large array costs a page fault per 4 KiB page (the kernel zeroes
+    each new page): at the paper's scenario that was a quarter of the engine's
+    CPU time. Each name keeps one flat buffer, grown on demand; a request
+    returns a C-contiguous view of the shape asked for, the memory layout of a
+    fresh array, so every ufunc runs the same loop and gives the same bits.
+    """
+
+    def __init__(self) -> None:
+        self._bufs: dict[str, NDArray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> NDArray:
+        """An uninitialised C-contiguous array ``shape`` in the buffer ``name``."""
+        n = math.prod(shape)
+        buf = self._bufs.get(name)
+        if buf is None or buf.dtype != dtype or buf.size < n:
+            buf = self._bufs[name] = np.empty(n, dtype)
+        return buf[:n].reshape(shape)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return sum(b.nbytes for b in self._bufs.values())
+
+
+#: A thread keeps its workspace between calls while it holds at most this many
+#: bytes (about 14 MB at the paper's scenario and the default chunk); larger
+#: ones are freed at the end of each call. Thread-local: a dask worker may run
+#: several jobs in one process.
+_KEEP_BYTES = 64 << 20
+_local = threading.local()
+
+
+def _transforms(
+    grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, ws: _Workspace
+) -> NDArray:
+    """``H(s)/s`` of every inverted map, shape ``(designs, n_inverted, abscissae)``.
+
+    The operations of ``models.loop_responses`` (in place, same operands and
+    order), so the one-design and batched results agree bit for bit.
+    """
     s = grid.s
-    gc = np.exp(lam[:, None] * np.log(kp[:, None] + ki[:, None] / s))
-    delta = 1.0 + gc * b.gp1 if b.perfect else 1.0 + gc * (b.g + b.g3)
+    m, n = kp.size, s.size
+    maps = grid.maps[: grid.n_inverted]
+    gc = ws.get("gc", (m, n), np.complex128)
+    np.divide(ki[:, None], s, out=gc)
+    np.add(gc, kp[:, None], out=gc)
+    np.log(gc, out=gc)
+    np.multiply(gc, lam[:, None], out=gc)
+    np.exp(gc, out=gc)
+    delta = ws.get("inv", (m, n), np.complex128)
+    np.multiply(gc, b.gp1 if b.perfect else b.h, out=delta)
+    np.add(delta, 1.0, out=delta)
     inv = np.divide(1.0, delta, out=delta)
-    ur = np.multiply(gc, inv, out=gc) if "yd" not in grid.maps else gc * inv
-    F = np.empty((kp.size, len(grid.maps), s.size), dtype=np.complex128)
-    for i, m in enumerate(grid.maps):
+    ur = gc if "yd" not in maps else ws.get("ur", (m, n), np.complex128)
+    np.multiply(gc, inv, out=ur)
+    F = ws.get("F", (m, len(maps), n), np.complex128)
+    for i, name in enumerate(maps):
         out = F[:, i]
-        if m == "ur":
+        if name == "ur":
             np.multiply(ur, grid.inv_s, out=out)
-        elif m == "yr":
+        elif name == "yr":
             np.multiply(np.multiply(b.g, ur, out=out), grid.inv_s, out=out)
-        elif m == "ud":
+        elif name == "ud":
             np.multiply(np.multiply(b.neg_g, ur, out=out), grid.inv_s, out=out)
         else:
             yd = np.multiply(gc, b.g3, out=out)
@@ -391,13 +462,17 @@ def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray)
     return F
 
 
-def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+def _invert(
+    grid: _Grid, F: NDArray, jump_ur: NDArray, ws: _Workspace
+) -> tuple[NDArray, NDArray, NDArray]:
     """Step responses on the internal grid, at the quadrature nodes, and the disagreement.
 
+    ``F`` holds the inverted maps; the derived ones are negated copies.
     Returns ``(steps, f_q, disagreement)`` of shapes ``(m, maps, n_tau)``,
     ``(m, maps, nodes)`` and ``(m, maps)``.
     """
-    nf, js, cp = grid.nf, grid.js, grid.check_points
+    nf, js, cp, nc = grid.nf, grid.js, grid.check_points, grid.n_inverted
+    m = F.shape[0]
     jump = np.zeros(F.shape[:2])
     if "ur" in grid.maps:
         jump[:, grid.maps.index("ur")] = jump_ur
@@ -415,29 +490,40 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     # so only the rows whose jump is taken out are touched.
     for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
         Ff[i, c] -= J[i, c] * inv_s[:nf]
-    f_fourier = grid.fourier.combine(Ff, grid.n_tau, overwrite=True)
+    full = ws.get("series", (m, len(grid.maps), grid.fourier.L))
+    f_fourier = grid.fourier.combine(Ff, grid.n_tau, overwrite=True, out=full[:, :nc])
     f_fourier += J
     f_talbot = grid.talbot.combine(
         grid.tau_t, F[:, :, nf:].reshape(*F.shape[:2], *grid.talbot_shape)
     )
     f_tgrid, f_q = f_talbot[:, :, : grid.n_tg], f_talbot[:, :, grid.n_tg :]
     # value at 0+, Talbot below t_short, Fourier above
-    steps = f_fourier
     dis = np.max(np.abs(f_tgrid[:, :, js - 1 :] - f_fourier[:, :, js : js + cp]), axis=-1)
-    steps[:, :, 0] = jump
-    steps[:, :, 1:js] = f_tgrid[:, :, : js - 1]
-    return steps, f_q, dis
+    f_fourier[:, :, 0] = jump
+    f_fourier[:, :, 1:js] = f_tgrid[:, :, : js - 1]
+    steps = full[:, :, : grid.n_tau]
+    if nc == len(grid.maps):
+        return steps, f_q, dis
+    src = [grid.maps.index(_DERIVED[name]) for name in grid.maps[nc:]]
+    np.negative(steps[:, src], out=steps[:, nc:])
+    return steps, np.concatenate([f_q, -f_q[:, src]], axis=1), np.concatenate(
+        [dis, dis[:, src]], axis=1)
 
 
-def _signals(grid: _Grid, steps: NDArray) -> tuple[NDArray, NDArray]:
+def _signals(grid: _Grid, steps: NDArray, ws: _Workspace) -> tuple[NDArray, NDArray]:
     """``y`` and ``u`` on the internal grid, shape ``(m, n_grid)``."""
     m = steps.shape[0]
-    y = np.zeros((m, grid.n_grid))
-    u = np.zeros((m, grid.n_grid))
+    y = ws.get("y", (m, grid.n_grid))
+    u = ws.get("u", (m, grid.n_grid))
+    y.fill(0.0)
+    u.fill(0.0)
     for e in grid.events:
         k = grid.n_grid - e.index
-        y[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.y_map), :k]
-        u[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.u_map), :k]
+        tmp = ws.get("tmp", (m, k))
+        y[:, e.index :] += np.multiply(steps[:, grid.maps.index(e.y_map), :k], e.amplitude,
+                                       out=tmp)
+        u[:, e.index :] += np.multiply(steps[:, grid.maps.index(e.u_map), :k], e.amplitude,
+                                       out=tmp)
     return y, u
 
 
@@ -583,14 +669,14 @@ def _estimates(
 
 
 def _exact_chunk(
-    grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float
+    grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float,
+    ws: _Workspace,
 ) -> list[ExactResult]:
-    F = _transforms(grid, blocks, kp, ki, lam)
+    F = _transforms(grid, blocks, kp, ki, lam, ws)
     # Python's pow, not numpy's: numpy's vectorised power may differ by an ulp
     jump = np.array([a**b for a, b in zip(kp.tolist(), lam.tolist(), strict=True)])
-    steps, f_q, dis = _invert(grid, F, jump)
-    del F
-    y, u = _signals(grid, steps)
+    steps, f_q, dis = _invert(grid, F, jump, ws)
+    y, u = _signals(grid, steps, ws)
     win = _window_integrals(grid, steps, f_q, K)
     totals, err = _grid_integrals(grid, y, u, K, win)
     est = _estimates(grid, dis, totals, err, totals[3])
@@ -602,9 +688,10 @@ def _exact_chunk(
     ]
 
 
-#: Designs per chunk: bounds the engine's working memory (about 2.4 MB per
-#: design at the paper's scenario, so about 20 MB per chunk). Larger chunks are
-#: no faster: the working set leaves the cache.
+#: Designs per chunk: bounds the engine's working memory (about 1.7 MB per
+#: design at the paper's scenario in the workspace, so about 14 MB per chunk,
+#: kept by the thread between calls). Measured: 4 to 16 are equally fast, 1 and
+#: 30 about 15 % slower (Python overhead, and a working set beyond the cache).
 CHUNK = 8
 
 
@@ -624,6 +711,8 @@ def exact_batch(
     runs over one design's samples.
     """
     grid = _grid(scenario, settings)
+    ws = getattr(_local, "workspace", None) or _Workspace()
+    _local.workspace = None  # not shared with a nested call
     out: list[ExactResult | None] = [None] * len(designs)
     by_chi: dict[float, list[int]] = {}
     for i, d in enumerate(designs):
@@ -635,8 +724,11 @@ def exact_batch(
             kp = np.array([designs[i].kp for i in sel])
             ki = np.array([designs[i].ki for i in sel])
             lam = np.array([designs[i].lam for i in sel])
-            for i, r in zip(sel, _exact_chunk(grid, blocks, kp, ki, lam, plant.K), strict=True):
+            res = _exact_chunk(grid, blocks, kp, ki, lam, plant.K, ws)
+            for i, r in zip(sel, res, strict=True):
                 out[i] = r
+    if ws.nbytes <= _KEEP_BYTES:
+        _local.workspace = ws
     return out  # type: ignore[return-value]
 
 

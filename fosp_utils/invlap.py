@@ -175,7 +175,7 @@ class FourierSeries:
 
     def combine(
         self, values: NDArray[np.complex128], n_out: int | None = None,
-        *, overwrite: bool = False,
+        *, overwrite: bool = False, out: NDArray[np.float64] | None = None,
     ) -> NDArray[np.float64]:
         """Combine ``F(nodes())`` into ``f`` on ``t_j = j dt``, ``j < n_out``.
 
@@ -183,7 +183,9 @@ class FourierSeries:
         the nodes. The value returned at ``t = 0`` is meaningless (the series
         converges to the mid-point of the periodic extension's jump there).
         With ``overwrite=True`` (a complex128 array only) ``values`` is used as
-        scratch space, which saves a copy; the result is the same.
+        scratch space, which saves a copy; the result is the same. ``out``, a
+        float64 array of shape ``values.shape[:-1] + (L,)``, receives the
+        inverse FFT; the result is then its view ``out[..., :n_out]``.
         """
         L, n = self.L, self.L // 2
         n_out = n if n_out is None else n_out
@@ -198,7 +200,7 @@ class FourierSeries:
         else:
             X = np.array(values[..., : n + 1], dtype=np.complex128)
         X[..., n] = 0.0  # the Nyquist term goes into the tail instead
-        series = np.fft.irfft(X, n=L, axis=-1)[..., :n_out]
+        series = np.fft.irfft(X, n=L, axis=-1, out=out)[..., :n_out]
         series *= L / 2.0
         if self.tail_terms:
             # Only the real part is needed, Re(d b) = Re d Re b - Im d Im b: real
@@ -206,12 +208,13 @@ class FourierSeries:
             # sum. One row at a time, so that a row's result (the BLAS kernel
             # and its summation order) does not depend on the batch around it.
             br, bi = _tail_basis_parts(L, n_out, self.tail_terms)
-            dr = np.ascontiguousarray(diffs.real).reshape(-1, self.tail_terms)
-            di = np.ascontiguousarray(diffs.imag).reshape(-1, self.tail_terms)
-            tail = np.empty((dr.shape[0], n_out))
-            for i in range(dr.shape[0]):
-                np.subtract(dr[i] @ br, di[i] @ bi, out=tail[i])
-            series += tail.reshape(series.shape)
+            dr = np.ascontiguousarray(diffs.real)
+            di = np.ascontiguousarray(diffs.imag)
+            a, b = np.empty(n_out), np.empty(n_out)
+            for idx in np.ndindex(*series.shape[:-1]):
+                np.matmul(dr[idx], br, out=a)
+                np.matmul(di[idx], bi, out=b)
+                series[idx] += np.subtract(a, b, out=a)
         series *= _growth(self.abscissa, self.dt, self.half_period, n_out)
         return series
 
