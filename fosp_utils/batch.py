@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fosp_utils.exact import CHUNK, ExactSettings, exact_batch, warn_if_inaccurate
-from fosp_utils.metrics import step_metrics
+from fosp_utils.metrics import step_metrics_batch
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import METHODS, Evaluation, evaluate
@@ -115,9 +115,9 @@ def evaluate_batch(
     results = exact_batch([ds[i] for i in stable], plant, model, scenario, settings, chunk)
     out = [Evaluation(np.inf, np.inf, False, None, stability=st, deviation_energy=np.inf)
            for st in stab]
-    t = scenario.time()
-    for i, res in zip(stable, results, strict=True):
+    metrics = step_metrics_batch(scenario.time(), [r.y for r in results], scenario)
+    for i, res, sm in zip(stable, results, metrics, strict=True):
         warn_if_inaccurate(res.error, f" for designs[{i}]")
-        out[i] = Evaluation(res.itae, res.energy, True, step_metrics(t, res.y, scenario),
-                            res.error, stab[i], res.deviation_energy)
+        out[i] = Evaluation(res.itae, res.energy, True, sm, res.error, stab[i],
+                            res.deviation_energy)
     return out

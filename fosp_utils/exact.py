@@ -564,29 +564,36 @@ def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
 
 
 def _simpson_rows(f: NDArray[np.float64], dt: float) -> tuple[NDArray, NDArray]:
-    """:func:`_simpson` of every row of ``f``: the same operations on each row.
+    """:func:`_simpson` of every row of ``f`` (any leading shape): the same operations on each row.
 
     Each row's sums run along that row alone, so every value equals
-    :func:`_simpson` of the row bit for bit.
+    :func:`_simpson` of the row bit for bit. When ``m4 == me`` the estimate's
+    fine rule is the integral's own (the same sums of the same samples), so it
+    is not summed twice.
     """
     m = f.shape[-1] - 1
     if m < 2:
-        return np.array([trapezoid(r, dt) for r in f]), np.zeros(f.shape[0])
+        flat = f.reshape(-1, f.shape[-1])
+        return (np.array([trapezoid(r, dt) for r in flat]).reshape(f.shape[:-1]),
+                np.zeros(f.shape[:-1]))
     me = m - (m % 2)
-    s_h = dt / 3.0 * (f[:, 0] + f[:, me] + 4.0 * f[:, 1:me:2].sum(axis=-1)
-                      + 2.0 * f[:, 2:me - 1:2].sum(axis=-1))
-    g = f[:, me:]
+    s_h = dt / 3.0 * (f[..., 0] + f[..., me] + 4.0 * f[..., 1:me:2].sum(axis=-1)
+                      + 2.0 * f[..., 2:me - 1:2].sum(axis=-1))
+    g = f[..., me:]
     # the trapezoid of the odd last interval (metrics.trapezoid, row by row)
-    tail = dt * (g.sum(axis=-1) - 0.5 * (g[:, 0] + g[:, -1])) if g.shape[-1] >= 2 else 0.0
+    tail = dt * (g.sum(axis=-1) - 0.5 * (g[..., 0] + g[..., -1])) if g.shape[-1] >= 2 else 0.0
     if me < 4:
-        return s_h + tail, np.zeros(f.shape[0])
+        return s_h + tail, np.zeros(f.shape[:-1])
     m4 = me - (me % 4)
-    g = f[:, : m4 + 1]
-    s_a = dt / 3.0 * (g[:, 0] + g[:, -1] + 4.0 * g[:, 1:-1:2].sum(axis=-1)
-                      + 2.0 * g[:, 2:-1:2].sum(axis=-1))
-    g2 = g[:, ::2]
-    s_b = 2 * dt / 3.0 * (g2[:, 0] + g2[:, -1] + 4.0 * g2[:, 1:-1:2].sum(axis=-1)
-                          + 2.0 * g2[:, 2:-1:2].sum(axis=-1))
+    g = f[..., : m4 + 1]
+    if m4 == me:
+        s_a = s_h
+    else:
+        s_a = dt / 3.0 * (g[..., 0] + g[..., -1] + 4.0 * g[..., 1:-1:2].sum(axis=-1)
+                          + 2.0 * g[..., 2:-1:2].sum(axis=-1))
+    g2 = g[..., ::2]
+    s_b = 2 * dt / 3.0 * (g2[..., 0] + g2[..., -1] + 4.0 * g2[..., 1:-1:2].sum(axis=-1)
+                          + 2.0 * g2[..., 2:-1:2].sum(axis=-1))
     return s_h + tail, np.abs(s_a - s_b) / 15.0
 
 
@@ -625,7 +632,7 @@ def _window_integrals(grid: _Grid, steps: NDArray, f_q: NDArray, K: float) -> ND
 
 
 def _grid_integrals(
-    grid: _Grid, y: NDArray, u: NDArray, K: float, window: NDArray
+    grid: _Grid, y: NDArray, u: NDArray, K: float, window: NDArray, ws: _Workspace
 ) -> tuple[NDArray, NDArray]:
     """Add the Simpson integrals beyond the windows to ``window``; their error estimates.
 
@@ -636,15 +643,19 @@ def _grid_integrals(
     phases = _steady_controls(grid, K)
     val = np.concatenate([window, np.zeros((1, m))])
     err = np.zeros((3, m))
-    full = (np.abs(grid.ref - y) * grid.t, u * u, None, np.abs(u))
+    # the four integrands as rows of one array, so that each segment takes one
+    # Simpson call; the deviation row is filled segment by segment
+    f = ws.get("integrands", (4, m, grid.n_grid))
+    np.abs(np.subtract(grid.ref, y, out=f[0]), out=f[0])
+    np.multiply(f[0], grid.t, out=f[0])
+    np.multiply(u, u, out=f[1])
+    np.abs(u, out=f[3])
     for (lo, hi), uss in zip(grid.segments, phases, strict=True):
-        du = u[:, lo : hi + 1] - uss
-        for j, f in enumerate(full):
-            seg = du * du if f is None else f[:, lo : hi + 1]
-            v, e = _simpson_rows(seg, grid.dt)
-            val[j] += v
-            if j < 3:
-                err[j] += e
+        du = np.subtract(u[:, lo : hi + 1], uss, out=f[2, :, lo : hi + 1])
+        np.multiply(du, du, out=du)
+        v, e = _simpson_rows(f[:, :, lo : hi + 1], grid.dt)
+        val += v
+        err += e[:3]
     return val, err
 
 
@@ -678,7 +689,7 @@ def _exact_chunk(
     steps, f_q, dis = _invert(grid, F, jump, ws)
     y, u = _signals(grid, steps, ws)
     win = _window_integrals(grid, steps, f_q, K)
-    totals, err = _grid_integrals(grid, y, u, K, win)
+    totals, err = _grid_integrals(grid, y, u, K, win, ws)
     est = _estimates(grid, dis, totals, err, totals[3])
     k = grid.k
     return [

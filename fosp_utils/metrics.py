@@ -34,14 +34,16 @@ step, where ``u`` can have a layer far thinner than any grid
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from fosp_utils.scenario import Scenario
 
-__all__ = ["StepMetrics", "trapezoid", "itae", "energy", "step_metrics"]
+__all__ = ["StepMetrics", "trapezoid", "itae", "energy", "step_metrics", "step_metrics_batch"]
 
 
 def trapezoid(f: NDArray[np.float64], dx: float) -> float:
@@ -89,6 +91,55 @@ def _settle(t: NDArray[np.float64], err: NDArray[np.float64], tol: float, t0: fl
     return float(t[last + 1] - t0)
 
 
+class _Parts(NamedTuple):
+    """What :func:`step_metrics` needs of the grid and scenario, shared by a batch."""
+
+    t: NDArray[np.float64]
+    dt: float
+    ref: NDArray[np.float64]
+    tol: float
+    tr: slice | NDArray[np.intp]
+    td: slice | NDArray[np.intp]
+
+
+def _interval(mask: NDArray[np.bool_]) -> slice | NDArray[np.intp]:
+    """The ``True`` samples of ``mask``: a slice when they form one run (increasing ``t``).
+
+    A slice gives a view where the mask gives a copy: the same values.
+    """
+    idx = np.flatnonzero(mask)
+    if idx.size == 0:
+        return slice(0, 0)
+    if idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+def _parts(t: NDArray[np.float64], scenario: Scenario, band: float) -> _Parts:
+    if not 0 < band < 1:
+        raise ValueError(f"band must lie in (0, 1), got {band!r}")
+    tol = band * abs(scenario.r) if scenario.r != 0 else band * abs(scenario.d)
+    return _Parts(t, float(t[1] - t[0]), scenario.reference(t), tol,
+                  _interval((t >= scenario.t_r) & (t <= scenario.t_d)),
+                  _interval(t >= scenario.t_d))
+
+
+def _metrics(p: _Parts, y: NDArray[np.float64], scenario: Scenario) -> StepMetrics:
+    e = p.ref - y
+    e_tr, e_td = e[p.tr], e[p.td]
+    overshoot = 0.0
+    if scenario.r != 0 and e_tr.size:
+        overshoot = max(0.0, float(np.max(-np.sign(scenario.r) * e_tr)) / abs(scenario.r) * 100.0)
+    return StepMetrics(
+        iae_tracking=trapezoid(np.abs(e_tr), p.dt),
+        overshoot=overshoot,
+        settling_time=_settle(p.t[p.tr], e_tr, p.tol, scenario.t_r),
+        iae_disturbance=trapezoid(np.abs(e_td), p.dt),
+        peak_deviation=float(np.max(np.abs(e_td))) if e_td.size else 0.0,
+        recovery_time=_settle(p.t[p.td], e_td, p.tol, scenario.t_d),
+    )
+
+
 def step_metrics(
     t: NDArray[np.float64],
     y: NDArray[np.float64],
@@ -105,22 +156,30 @@ def step_metrics(
     band : float
         Settling band as a fraction of ``|r|`` (default 2 %).
     """
-    if not 0 < band < 1:
-        raise ValueError(f"band must lie in (0, 1), got {band!r}")
-    dt = float(t[1] - t[0])
-    e = scenario.reference(t) - y
-    tol = band * abs(scenario.r) if scenario.r != 0 else band * abs(scenario.d)
-    tr = (t >= scenario.t_r) & (t <= scenario.t_d)
-    td = t >= scenario.t_d
-    e_tr, e_td = e[tr], e[td]
-    overshoot = 0.0
-    if scenario.r != 0 and e_tr.size:
-        overshoot = max(0.0, float(np.max(-np.sign(scenario.r) * e_tr)) / abs(scenario.r) * 100.0)
-    return StepMetrics(
-        iae_tracking=trapezoid(np.abs(e_tr), dt),
-        overshoot=overshoot,
-        settling_time=_settle(t[tr], e_tr, tol, scenario.t_r),
-        iae_disturbance=trapezoid(np.abs(e_td), dt),
-        peak_deviation=float(np.max(np.abs(e_td))) if e_td.size else 0.0,
-        recovery_time=_settle(t[td], e_td, tol, scenario.t_d),
-    )
+    return _metrics(_parts(t, scenario, band), y, scenario)
+
+
+def step_metrics_batch(
+    t: NDArray[np.float64],
+    ys: Sequence[NDArray[np.float64]],
+    scenario: Scenario,
+    band: float = 0.02,
+) -> list[StepMetrics]:
+    """:func:`step_metrics` of several responses on one grid, each equal to it bit for bit.
+
+    The grid's set point and the tracking and disturbance parts are computed
+    once; each response then takes the same operations as in
+    :func:`step_metrics`.
+
+    Parameters
+    ----------
+    t : ndarray
+        Uniform time grid in seconds.
+    ys : sequence of ndarray
+        The outputs on it.
+    scenario : Scenario
+    band : float
+        Settling band as a fraction of ``|r|`` (default 2 %).
+    """
+    p = _parts(t, scenario, band)
+    return [_metrics(p, y, scenario) for y in ys]

@@ -8,7 +8,14 @@ import control
 import numpy as np
 import pytest
 
-from fosp_utils.metrics import energy, itae, step_metrics, trapezoid
+from fosp_utils.metrics import (
+    StepMetrics,
+    energy,
+    itae,
+    step_metrics,
+    step_metrics_batch,
+    trapezoid,
+)
 from fosp_utils.scenario import Scenario
 
 SC = Scenario()  # step 1 at 5 s, load 5 at 500 s, 1000 s, dt = 1/8
@@ -76,3 +83,34 @@ def test_itae_and_energy_by_hand():
 def test_bad_band_is_refused():
     with pytest.raises(ValueError, match="^band must"):
         step_metrics(T, np.zeros_like(T), SC, band=1.5)
+
+
+def _masked_step_metrics(t, y, scenario, band=0.02):
+    """step_metrics as first written: boolean masks and copies, one response."""
+    def settle(tt, err, tol, t0):
+        outside = np.flatnonzero(np.abs(err) > tol)
+        if outside.size == 0:
+            return 0.0
+        last = outside[-1]
+        return float("inf") if last == err.size - 1 else float(tt[last + 1] - t0)
+
+    dt = float(t[1] - t[0])
+    e = scenario.reference(t) - y
+    tol = band * abs(scenario.r)
+    tr = (t >= scenario.t_r) & (t <= scenario.t_d)
+    td = t >= scenario.t_d
+    e_tr, e_td = e[tr], e[td]
+    overshoot = max(0.0, float(np.max(-np.sign(scenario.r) * e_tr)) / abs(scenario.r) * 100.0)
+    return StepMetrics(trapezoid(np.abs(e_tr), dt), overshoot,
+                       settle(t[tr], e_tr, tol, scenario.t_r), trapezoid(np.abs(e_td), dt),
+                       float(np.max(np.abs(e_td))),
+                       settle(t[td], e_td, tol, scenario.t_d))
+
+
+def test_batch_equals_one_by_one_and_the_masked_form_bit_for_bit():
+    rng = np.random.default_rng(3)
+    ys = [np.where(T >= SC.t_r, 1.0, 0.0) + a * rng.normal(size=T.size)
+          for a in (0.0, 1e-3, 0.01, 0.3)]
+    got = step_metrics_batch(T, ys, SC)
+    for y, m in zip(ys, got, strict=True):
+        assert m == step_metrics(T, y, SC) == _masked_step_metrics(T, y, SC)
