@@ -354,16 +354,19 @@ def _sector_distance(m: NDArray) -> NDArray:
     return np.where(m >= np.pi / 2, 1.0, np.sin(np.clip(m, 0.0, np.pi / 2)))
 
 
-def _pick_radius(lnr: NDArray, tests) -> tuple[float, bool, float]:
+def _pick_radius(lnr: NDArray, tests, first: int = 80) -> tuple[float, bool, float]:
     """First radius along ``lnr`` (ordered outward from the corners) passing a test.
 
     The magnitude test wins if it passes within ``_PREFER_MAGNITUDE_DECADES``
     of the sector test. The tests are evaluated on growing windows, because
-    most designs settle within a few decades of their corners.
+    most designs settle within a few decades of their corners: the first
+    ``first`` radii, then all. The tests are elementwise in the radius, so a
+    caller that already tried the first window (and saw it not settle) may
+    pass ``first=lnr.size``: the same result.
     """
     far = int(round(_PREFER_MAGNITUDE_DECADES / _GRID_STEP))
     n = lnr.size
-    for hi in (min(n, 80), n):
+    for hi in (min(n, first), n):
         ok_a, ok_b, tail_a, tail_b = tests(lnr[:hi])
         ia = int(np.argmax(ok_a)) if ok_a.any() else None
         ib = int(np.argmax(ok_b)) if ok_b.any() else None
@@ -380,21 +383,31 @@ def _pick_radius(lnr: NDArray, tests) -> tuple[float, bool, float]:
     return float(np.exp(lnr[k])), mag, float(tail)
 
 
-def _choose_omega(kp: float, ki: float, lam: float, terms: list) -> tuple[float, bool, float]:
-    """Return ``(Omega, magnitude_condition_used, lower_bound_of_|Delta|_beyond)``."""
+def _choose_omega(
+    kp: float, ki: float, lam: float, terms: list, tried: bool = False
+) -> tuple[float, bool, float]:
+    """Return ``(Omega, magnitude_condition_used, lower_bound_of_|Delta|_beyond)``.
+
+    ``tried``: the first window was tested already (:func:`_choose_bands`).
+    """
     # never stop below the corners: margins and the closest approach live there
     lo = int(np.searchsorted(_LOG10_GRID, math.log10(10.0 * _natural_band(kp, ki, terms)[1])))
     lnr = _LOG10_GRID[lo:] * _LN10
-    return _pick_radius(lnr, lambda v: _arc_tests(v, kp, ki, lam, terms))
+    return _pick_radius(lnr, lambda v: _arc_tests(v, kp, ki, lam, terms),
+                        lnr.size if tried else _WINDOW)
 
 
 def _choose_eps(
-    kp: float, ki: float, lam: float, terms: list, K: float
+    kp: float, ki: float, lam: float, terms: list, K: float, tried: bool = False
 ) -> tuple[float, bool, float]:
-    """Return ``(eps, magnitude_condition_used, lower_bound_of_|Delta|_below)``."""
+    """Return ``(eps, magnitude_condition_used, lower_bound_of_|Delta|_below)``.
+
+    ``tried``: the first window was tested already (:func:`_choose_bands`).
+    """
     hi = int(np.searchsorted(_LOG10_GRID, math.log10(0.1 * _natural_band(kp, ki, terms)[0])))
     lnr = _LOG10_GRID[hi::-1] * _LN10
-    return _pick_radius(lnr, lambda v: _indent_tests(v, kp, ki, lam, terms, K))
+    return _pick_radius(lnr, lambda v: _indent_tests(v, kp, ki, lam, terms, K),
+                        lnr.size if tried else _WINDOW)
 
 
 #: Radii tried at once, per design, by the batched radius search (8 decades)
@@ -472,8 +485,12 @@ def _choose_bands(designs: Sequence[Design], all_terms: list, K: float) -> list:
             eps[j] = v
     out = []
     for j, (d, t) in enumerate(zip(designs, all_terms, strict=True)):
-        w = omega[j] if omega[j] is not None else _choose_omega(d.kp, d.ki, d.lam, t)
-        e = eps[j] if eps[j] is not None else _choose_eps(d.kp, d.ki, d.lam, t, K)
+        # a row that had its first window and did not settle goes straight to
+        # the full range (the first window would give what it gave here)
+        w = omega[j] if omega[j] is not None else _choose_omega(
+            d.kp, d.ki, d.lam, t, tried=n_grid - lo[j] > _WINDOW)
+        e = eps[j] if eps[j] is not None else _choose_eps(
+            d.kp, d.ki, d.lam, t, K, tried=hi[j] + 1 > _WINDOW)
         out.append((w, e))
     return out
 
