@@ -78,7 +78,7 @@ def evaluate_batch(
         As in :func:`~fosp_utils.simulate.evaluate`.
     chunk : int
         Designs computed together by the exact engine; bounds its working
-        memory (about 2.4 MB per design at the paper's scenario).
+        memory (about 2 MB per design at the paper's scenario).
 
     Returns
     -------

@@ -414,7 +414,7 @@ class _Workspace:
 
 
 #: A thread keeps its workspace between calls while it holds at most this many
-#: bytes (about 14 MB at the paper's scenario and the default chunk); larger
+#: bytes (about 32 MB at the paper's scenario and the default chunk); larger
 #: ones are freed at the end of each call. Thread-local: a dask worker may run
 #: several jobs in one process.
 _KEEP_BYTES = 64 << 20
@@ -699,11 +699,11 @@ def _exact_chunk(
     ]
 
 
-#: Designs per chunk: bounds the engine's working memory (about 1.7 MB per
-#: design at the paper's scenario in the workspace, so about 14 MB per chunk,
-#: kept by the thread between calls). Measured: 4 to 16 are equally fast, 1 and
-#: 30 about 15 % slower (Python overhead, and a working set beyond the cache).
-CHUNK = 8
+#: Designs per chunk: bounds the engine's working memory, about 2 MB per
+#: design at the paper's scenario (so about 32 MB per chunk), which the thread
+#: keeps in its workspace between calls. Measured on populations of 30: 16 and
+#: 30 equally fast, 8 and 12 about 4 % slower, 1 about 40 % slower.
+CHUNK = 16
 
 
 def exact_batch(
