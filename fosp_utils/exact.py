@@ -624,10 +624,12 @@ def _window_integrals(grid: _Grid, steps: NDArray, f_q: NDArray, K: float) -> ND
             yw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.y_map)], x)
             uw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.u_map)], x)
         du = uw - uss
-        for i in range(m):
-            out[0, i] += float(np.dot(grid.w_q, np.abs(rw - yw[i]) * tw))
-            out[1, i] += float(np.dot(grid.w_q, uw[i] * uw[i]))
-            out[2, i] += float(np.dot(grid.w_q, du[i] * du[i]))
+        # integrands of all designs at once (elementwise); the dot products
+        # stay one per design, so that each is BLAS's ddot of that row alone
+        f = (np.abs(rw - yw) * tw, uw * uw, du * du)
+        for j in range(3):
+            for i in range(m):
+                out[j, i] += float(np.dot(grid.w_q, f[j][i]))
     return out
 
 
