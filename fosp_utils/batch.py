@@ -15,7 +15,6 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from fosp_utils.exact import CHUNK, ExactSettings, exact_batch, warn_if_inaccurate
-from fosp_utils.metrics import step_metrics_batch
 from fosp_utils.models import Design, Plant
 from fosp_utils.scenario import PAPER_SCENARIO, Scenario
 from fosp_utils.simulate import METHODS, Evaluation, evaluate
@@ -112,12 +111,13 @@ def evaluate_batch(
     settings = ExactSettings() if settings is None else settings
     stab = check_stability_batch(ds, plant, model)
     stable = [i for i, st in enumerate(stab) if st.stable]
-    results = exact_batch([ds[i] for i in stable], plant, model, scenario, settings, chunk)
+    # the signals themselves are not returned: only their step metrics
+    results = exact_batch([ds[i] for i in stable], plant, model, scenario, settings, chunk,
+                          signals=False)
     out = [Evaluation(np.inf, np.inf, False, None, stability=st, deviation_energy=np.inf)
            for st in stab]
-    metrics = step_metrics_batch(scenario.time(), [r.y for r in results], scenario)
-    for i, res, sm in zip(stable, results, metrics, strict=True):
+    for i, res in zip(stable, results, strict=True):
         warn_if_inaccurate(res.error, f" for designs[{i}]")
-        out[i] = Evaluation(res.itae, res.energy, True, sm, res.error, stab[i],
+        out[i] = Evaluation(res.itae, res.energy, True, res.metrics, res.error, stab[i],
                             res.deviation_energy)
     return out

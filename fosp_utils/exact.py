@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fosp_utils.invlap import FourierSeries, Talbot
-from fosp_utils.metrics import trapezoid
+from fosp_utils.metrics import StepMetrics, step_metrics_batch, trapezoid
 from fosp_utils.models import Design, Plant, predictor_responses
 from fosp_utils.scenario import Scenario
 
@@ -163,14 +163,19 @@ _NO_ESTIMATE = ErrorEstimate(np.nan, np.nan, np.nan, np.nan)
 
 
 class ExactResult(NamedTuple):
-    """One design's exact responses on the output grid and its integrals."""
+    """One design's exact responses on the output grid and its integrals.
 
-    y: NDArray[np.float64]
-    u: NDArray[np.float64]
+    ``y`` and ``u`` are None, and ``metrics`` holds the step metrics of ``y``,
+    when :func:`exact_batch` ran with ``signals=False``.
+    """
+
+    y: NDArray[np.float64] | None
+    u: NDArray[np.float64] | None
     itae: float
     energy: float
     error: ErrorEstimate
     deviation_energy: float
+    metrics: StepMetrics | None = None
 
 
 def warn_if_inaccurate(error: ErrorEstimate, where: str = "") -> None:
@@ -683,8 +688,9 @@ def _estimates(
 
 def _exact_chunk(
     grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float,
-    ws: _Workspace,
+    ws: _Workspace, scenario: Scenario | None,
 ) -> list[ExactResult]:
+    """The results of one chunk; with a ``scenario``, its step metrics instead of signals."""
     F = _transforms(grid, blocks, kp, ki, lam, ws)
     # Python's pow, not numpy's: numpy's vectorised power may differ by an ulp
     jump = np.array([a**b for a, b in zip(kp.tolist(), lam.tolist(), strict=True)])
@@ -694,6 +700,11 @@ def _exact_chunk(
     totals, err = _grid_integrals(grid, y, u, K, win, ws)
     est = _estimates(grid, dis, totals, err, totals[3])
     k = grid.k
+    if scenario is not None:
+        # from the workspace's rows: no copies of y and u
+        sm = step_metrics_batch(scenario.time(), y[:, ::k], scenario)
+        return [ExactResult(None, None, float(totals[0, i]), float(totals[1, i]), est[i],
+                            float(totals[2, i]), sm[i]) for i in range(kp.size)]
     return [
         ExactResult(y[i, ::k].copy(), u[i, ::k].copy(), float(totals[0, i]),
                     float(totals[1, i]), est[i], float(totals[2, i]))
@@ -715,13 +726,17 @@ def exact_batch(
     scenario: Scenario,
     settings: ExactSettings,
     chunk: int = CHUNK,
+    *,
+    signals: bool = True,
 ) -> list[ExactResult]:
     """Exact responses and integrals of stable, validated designs, in order.
 
     Designs are grouped by ``chi`` (each group shares the predictor blocks)
     and processed ``chunk`` at a time. Every design's result depends only on
     that design: the batched arithmetic is elementwise, and every reduction
-    runs over one design's samples.
+    runs over one design's samples. With ``signals=False`` the results keep
+    the step metrics of ``y`` (:func:`fosp_utils.metrics.step_metrics_batch`)
+    instead of ``y`` and ``u``, which spares two copies per design.
     """
     grid = _grid(scenario, settings)
     ws = getattr(_local, "workspace", None) or _Workspace()
@@ -737,7 +752,8 @@ def exact_batch(
             kp = np.array([designs[i].kp for i in sel])
             ki = np.array([designs[i].ki for i in sel])
             lam = np.array([designs[i].lam for i in sel])
-            res = _exact_chunk(grid, blocks, kp, ki, lam, plant.K, ws)
+            res = _exact_chunk(grid, blocks, kp, ki, lam, plant.K, ws,
+                               None if signals else scenario)
             for i, r in zip(sel, res, strict=True):
                 out[i] = r
     if ws.nbytes <= _KEEP_BYTES:

@@ -34,7 +34,6 @@ step, where ``u`` can have a layer far thinner than any grid
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -81,16 +80,6 @@ class StepMetrics:
     recovery_time: float
 
 
-def _settle(t: NDArray[np.float64], err: NDArray[np.float64], tol: float, t0: float) -> float:
-    outside = np.flatnonzero(np.abs(err) > tol)
-    if outside.size == 0:
-        return 0.0
-    last = outside[-1]
-    if last == err.size - 1:
-        return float("inf")
-    return float(t[last + 1] - t0)
-
-
 class _Parts(NamedTuple):
     """What :func:`step_metrics` needs of the grid and scenario, shared by a batch."""
 
@@ -124,20 +113,28 @@ def _parts(t: NDArray[np.float64], scenario: Scenario, band: float) -> _Parts:
                   _interval(t >= scenario.t_d))
 
 
-def _metrics(p: _Parts, y: NDArray[np.float64], scenario: Scenario) -> StepMetrics:
-    e = p.ref - y
-    e_tr, e_td = e[p.tr], e[p.td]
-    overshoot = 0.0
-    if scenario.r != 0 and e_tr.size:
-        overshoot = max(0.0, float(np.max(-np.sign(scenario.r) * e_tr)) / abs(scenario.r) * 100.0)
-    return StepMetrics(
-        iae_tracking=trapezoid(np.abs(e_tr), p.dt),
-        overshoot=overshoot,
-        settling_time=_settle(p.t[p.tr], e_tr, p.tol, scenario.t_r),
-        iae_disturbance=trapezoid(np.abs(e_td), p.dt),
-        peak_deviation=float(np.max(np.abs(e_td))) if e_td.size else 0.0,
-        recovery_time=_settle(p.t[p.td], e_td, p.tol, scenario.t_d),
-    )
+def _settle_rows(
+    t: NDArray[np.float64], err: NDArray[np.float64], tol: float, t0: float
+) -> list[float]:
+    """Settling time of every row of ``err``: ``t`` after the last sample outside ``tol``.
+
+    0 if no sample is outside, ``inf`` if the last one is.
+    """
+    m, k = err.shape
+    if k == 0:
+        return [0.0] * m
+    outside = np.abs(err) > tol
+    seen = outside.any(axis=-1)
+    last = k - 1 - np.argmax(outside[:, ::-1], axis=-1)
+    return [0.0 if not s else float("inf") if j == k - 1 else float(t[j + 1] - t0)
+            for s, j in zip(seen.tolist(), last.tolist(), strict=True)]
+
+
+def _trapezoid_rows(f: NDArray[np.float64], dx: float) -> NDArray[np.float64]:
+    """:func:`trapezoid` of every row of ``f``: each sum runs along its own row."""
+    if f.shape[-1] < 2:
+        return np.zeros(f.shape[0])
+    return dx * (f.sum(axis=-1) - 0.5 * (f[:, 0] + f[:, -1]))
 
 
 def step_metrics(
@@ -156,30 +153,49 @@ def step_metrics(
     band : float
         Settling band as a fraction of ``|r|`` (default 2 %).
     """
-    return _metrics(_parts(t, scenario, band), y, scenario)
+    return step_metrics_batch(t, np.asarray(y, dtype=float)[None, :], scenario, band)[0]
 
 
 def step_metrics_batch(
     t: NDArray[np.float64],
-    ys: Sequence[NDArray[np.float64]],
+    ys: NDArray[np.float64],
     scenario: Scenario,
     band: float = 0.02,
 ) -> list[StepMetrics]:
-    """:func:`step_metrics` of several responses on one grid, each equal to it bit for bit.
+    """:func:`step_metrics` of every row of ``ys``, each equal to it bit for bit.
 
-    The grid's set point and the tracking and disturbance parts are computed
-    once; each response then takes the same operations as in
-    :func:`step_metrics`.
+    The grid's set point and parts are computed once and every operation runs
+    on all rows at once; every sum runs along one row (numpy's pairwise sum of
+    that row, as for a single response) and maxima and threshold tests are
+    exact, so each row's indices do not depend on the other rows.
 
     Parameters
     ----------
     t : ndarray
         Uniform time grid in seconds.
-    ys : sequence of ndarray
-        The outputs on it.
+    ys : ndarray, shape (m, len(t))
+        The outputs on it, one per row.
     scenario : Scenario
     band : float
         Settling band as a fraction of ``|r|`` (default 2 %).
     """
     p = _parts(t, scenario, band)
-    return [_metrics(p, y, scenario) for y in ys]
+    ys = np.asarray(ys, dtype=float)
+    if ys.ndim != 2 or ys.shape[1] != np.shape(t)[0]:
+        raise ValueError(f"ys must have shape (m, {np.shape(t)[0]}), got {ys.shape}")
+    m = ys.shape[0]
+    e = p.ref - ys
+    e_tr, e_td = e[:, p.tr], e[:, p.td]
+    overshoot = [0.0] * m
+    if scenario.r != 0 and e_tr.shape[1]:
+        top = np.max(-np.sign(scenario.r) * e_tr, axis=-1)
+        overshoot = [max(0.0, v / abs(scenario.r) * 100.0) for v in top.tolist()]
+    a_td = np.abs(e_td)
+    peak = np.max(a_td, axis=-1).tolist() if e_td.shape[1] else [0.0] * m
+    return [
+        StepMetrics(*v) for v in zip(
+            _trapezoid_rows(np.abs(e_tr), p.dt).tolist(), overshoot,
+            _settle_rows(p.t[p.tr], e_tr, p.tol, scenario.t_r),
+            _trapezoid_rows(a_td, p.dt).tolist(), peak,
+            _settle_rows(p.t[p.td], e_td, p.tol, scenario.t_d), strict=True)
+    ]

@@ -5,6 +5,7 @@ import pytest
 
 from fosp_utils import Design, Plant, evaluate, evaluate_batch, simulate
 from fosp_utils.exact import ExactSettings, exact_batch
+from fosp_utils.metrics import step_metrics
 from fosp_utils.scenario import PAPER_SCENARIO
 
 CHI = np.round(np.arange(0.2, 1.81, 0.2), 1)
@@ -55,6 +56,18 @@ def test_exact_signals_equal_simulate():
     for d, r in zip(ds, res, strict=True):
         s = simulate(d.kp, d.ki, d.lam, d.chi)
         assert np.array_equal(r.y, s.y) and np.array_equal(r.u, s.u)
+
+
+def test_exact_without_signals_keeps_their_step_metrics():
+    ds = [Design(*x) for x in ga_box(10, seed=6)]
+    ds = [d for d in ds if simulate(d.kp, d.ki, d.lam, d.chi).stable]
+    args = (ds, Plant(), Plant(), PAPER_SCENARIO, ExactSettings())
+    full, lean = exact_batch(*args, chunk=3), exact_batch(*args, chunk=4, signals=False)
+    t = PAPER_SCENARIO.time()
+    for a, b in zip(full, lean, strict=True):
+        assert b.y is None and b.u is None
+        assert b.metrics == step_metrics(t, a.y, PAPER_SCENARIO)
+        assert a[2:6] == b[2:6]
 
 
 def test_unstable_designs_score_inf_in_place():
