@@ -23,7 +23,9 @@ the grid, the abscissae of both inversions and the quadrature rule
 those abscissae (:func:`_blocks`). A GA job keeps chi, plant and model fixed,
 so what remains per design is one complex logarithm and one exponential per
 abscissa (the controller), the loop algebra, one inverse real FFT per map and
-the short-time Talbot sums.
+the short-time Talbot sums. ``U/D = -Y/R`` is not inverted but negated
+(:data:`_DERIVED`), and the scratch arrays are reused from chunk to chunk
+(:class:`_Workspace`): fresh ones cost a page fault per page.
 
 Self-check
 ----------
@@ -50,6 +52,7 @@ longer than :data:`MAX_FFT`.
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -60,7 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from fosp_utils.invlap import FourierSeries, Talbot
-from fosp_utils.metrics import trapezoid
+from fosp_utils.metrics import StepMetrics, step_metrics_batch, trapezoid
 from fosp_utils.models import Design, Plant, predictor_responses
 from fosp_utils.scenario import Scenario
 
@@ -160,14 +163,19 @@ _NO_ESTIMATE = ErrorEstimate(np.nan, np.nan, np.nan, np.nan)
 
 
 class ExactResult(NamedTuple):
-    """One design's exact responses on the output grid and its integrals."""
+    """One design's exact responses on the output grid and its integrals.
 
-    y: NDArray[np.float64]
-    u: NDArray[np.float64]
+    ``y`` and ``u`` are None, and ``metrics`` holds the step metrics of ``y``,
+    when :func:`exact_batch` ran with ``signals=False``.
+    """
+
+    y: NDArray[np.float64] | None
+    u: NDArray[np.float64] | None
     itae: float
     energy: float
     error: ErrorEstimate
     deviation_energy: float
+    metrics: StepMetrics | None = None
 
 
 def warn_if_inaccurate(error: ErrorEstimate, where: str = "") -> None:
@@ -258,6 +266,20 @@ def _check_spacing(events: list[_Event], t_end: float, t_short: float) -> None:
             )
 
 
+#: Maps obtained from another without an inversion: ``U/D = -G U/R = -Y/R``.
+#: Negation is exact and every step of the inversion is odd in its input
+#: (products, sums, the FFT, the tail's differences and the Talbot sums), so
+#: ``-step(Y/R)`` equals the inverted ``U/D`` bit for bit (up to the sign of an
+#: exact zero), at a quarter less inversion work.
+_DERIVED = {"ud": "yr"}
+
+
+def _map_order(maps: set[str]) -> list[str]:
+    """The maps to invert (sorted), then those derived from them by negation."""
+    derived = sorted(m for m in maps if _DERIVED.get(m) in maps)
+    return sorted(maps - set(derived)) + derived
+
+
 @dataclass(frozen=True, eq=False)
 class _Grid:
     """Everything of one scenario and settings that does not depend on the design."""
@@ -268,7 +290,8 @@ class _Grid:
     n_grid: int
     n_tau: int
     events: list
-    maps: list
+    maps: list  # inverted maps first (n_inverted of them), then the derived ones
+    n_inverted: int
     fourier: FourierSeries
     talbot: Talbot
     s: NDArray  # all abscissae: Fourier, then Talbot (time-major)
@@ -313,13 +336,14 @@ def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
         tw = e.time + tau_q
         earlier = [(o, (tw - o.time) / dt) for o in events if o.time < e.time]
         window.append((tw, scenario.reference(tw), earlier))
+    maps = _map_order({m for e in events for m in (e.y_map, e.u_map)})
     bounds = [e.index + js for e in events]
     ends = [e.index for e in events[1:]] + [n_grid - 1]
     for arr in (s, tau_q, w_q, t):
         arr.setflags(write=False)
     return _Grid(
         dt=dt, k=k, js=js, n_grid=n_grid, n_tau=n_tau, events=events,
-        maps=sorted({m for e in events for m in (e.y_map, e.u_map)}),
+        maps=maps, n_inverted=sum(m not in _DERIVED or _DERIVED[m] not in maps for m in maps),
         fourier=fourier, talbot=talbot, s=s, inv_s=1.0 / s, nf=s_f.size,
         talbot_shape=s_t.shape, n_tg=tau_grid.size, tau_q=tau_q, w_q=w_q, tau_t=tau_t,
         t=t, ref=scenario.reference(t), window=window,
@@ -334,6 +358,7 @@ class _Blocks(NamedTuple):
     g: NDArray
     neg_g: NDArray
     g3: NDArray
+    h: NDArray  # g + g3, the loop's H (unused with a perfect model)
     perfect: bool
 
 
@@ -357,7 +382,7 @@ def _compute_blocks(grid: _Grid, plant: Plant, model: Plant, chi: float) -> _Blo
     g3 = gp1 * one_minus_gp2
     perfect = model == plant
     g = gp1 * gp2 if perfect else plant.K * np.exp(-plant.n * np.log1p(plant.T * s))
-    return _Blocks(gp1, g, -g, g3, perfect)
+    return _Blocks(gp1, g, -g, g3, g + g3, perfect)
 
 
 _cached_blocks = lru_cache(maxsize=32)(_compute_blocks)
@@ -366,21 +391,72 @@ _cached_blocks = lru_cache(maxsize=32)(_compute_blocks)
 # --------------------------------------------------------------------------- steps
 
 
-def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray) -> NDArray:
-    """``H(s)/s`` of every needed map, shape ``(designs, maps, abscissae)``."""
+class _Workspace:
+    """Scratch arrays reused from chunk to chunk and, for small grids, call to call.
+
+    A fresh large array costs a page fault per 4 KiB page (the kernel zeroes
+    each new page): at the paper's scenario that was a quarter of the engine's
+    CPU time. Each name keeps one flat buffer, grown on demand; a request
+    returns a C-contiguous view of the shape asked for, the memory layout of a
+    fresh array, so every ufunc runs the same loop and gives the same bits.
+    """
+
+    def __init__(self) -> None:
+        self._bufs: dict[str, NDArray] = {}
+
+    def get(self, name: str, shape: tuple[int, ...], dtype: type = np.float64) -> NDArray:
+        """An uninitialised C-contiguous array ``shape`` in the buffer ``name``."""
+        n = math.prod(shape)
+        buf = self._bufs.get(name)
+        if buf is None or buf.dtype != dtype or buf.size < n:
+            buf = self._bufs[name] = np.empty(n, dtype)
+        return buf[:n].reshape(shape)
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return sum(b.nbytes for b in self._bufs.values())
+
+
+#: A thread keeps its workspace between calls while it holds at most this many
+#: bytes (about 32 MB at the paper's scenario and the default chunk); larger
+#: ones are freed at the end of each call. Thread-local: a dask worker may run
+#: several jobs in one process.
+_KEEP_BYTES = 64 << 20
+_local = threading.local()
+
+
+def _transforms(
+    grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, ws: _Workspace
+) -> NDArray:
+    """``H(s)/s`` of every inverted map, shape ``(designs, n_inverted, abscissae)``.
+
+    The operations of ``models.loop_responses`` (in place, same operands and
+    order), so the one-design and batched results agree bit for bit.
+    """
     s = grid.s
-    gc = np.exp(lam[:, None] * np.log(kp[:, None] + ki[:, None] / s))
-    delta = 1.0 + gc * b.gp1 if b.perfect else 1.0 + gc * (b.g + b.g3)
+    m, n = kp.size, s.size
+    maps = grid.maps[: grid.n_inverted]
+    gc = ws.get("gc", (m, n), np.complex128)
+    np.divide(ki[:, None], s, out=gc)
+    np.add(gc, kp[:, None], out=gc)
+    np.log(gc, out=gc)
+    np.multiply(gc, lam[:, None], out=gc)
+    np.exp(gc, out=gc)
+    delta = ws.get("inv", (m, n), np.complex128)
+    np.multiply(gc, b.gp1 if b.perfect else b.h, out=delta)
+    np.add(delta, 1.0, out=delta)
     inv = np.divide(1.0, delta, out=delta)
-    ur = np.multiply(gc, inv, out=gc) if "yd" not in grid.maps else gc * inv
-    F = np.empty((kp.size, len(grid.maps), s.size), dtype=np.complex128)
-    for i, m in enumerate(grid.maps):
+    ur = gc if "yd" not in maps else ws.get("ur", (m, n), np.complex128)
+    np.multiply(gc, inv, out=ur)
+    F = ws.get("F", (m, len(maps), n), np.complex128)
+    for i, name in enumerate(maps):
         out = F[:, i]
-        if m == "ur":
+        if name == "ur":
             np.multiply(ur, grid.inv_s, out=out)
-        elif m == "yr":
+        elif name == "yr":
             np.multiply(np.multiply(b.g, ur, out=out), grid.inv_s, out=out)
-        elif m == "ud":
+        elif name == "ud":
             np.multiply(np.multiply(b.neg_g, ur, out=out), grid.inv_s, out=out)
         else:
             yd = np.multiply(gc, b.g3, out=out)
@@ -391,13 +467,17 @@ def _transforms(grid: _Grid, b: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray)
     return F
 
 
-def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+def _invert(
+    grid: _Grid, F: NDArray, jump_ur: NDArray, ws: _Workspace
+) -> tuple[NDArray, NDArray, NDArray]:
     """Step responses on the internal grid, at the quadrature nodes, and the disagreement.
 
+    ``F`` holds the inverted maps; the derived ones are negated copies.
     Returns ``(steps, f_q, disagreement)`` of shapes ``(m, maps, n_tau)``,
     ``(m, maps, nodes)`` and ``(m, maps)``.
     """
-    nf, js, cp = grid.nf, grid.js, grid.check_points
+    nf, js, cp, nc = grid.nf, grid.js, grid.check_points, grid.n_inverted
+    m = F.shape[0]
     jump = np.zeros(F.shape[:2])
     if "ur" in grid.maps:
         jump[:, grid.maps.index("ur")] = jump_ur
@@ -415,29 +495,40 @@ def _invert(grid: _Grid, F: NDArray, jump_ur: NDArray) -> tuple[NDArray, NDArray
     # so only the rows whose jump is taken out are touched.
     for i, c in zip(*np.nonzero(J[:, :, 0]), strict=True):
         Ff[i, c] -= J[i, c] * inv_s[:nf]
-    f_fourier = grid.fourier.combine(Ff, grid.n_tau, overwrite=True)
+    full = ws.get("series", (m, len(grid.maps), grid.fourier.L))
+    f_fourier = grid.fourier.combine(Ff, grid.n_tau, overwrite=True, out=full[:, :nc])
     f_fourier += J
     f_talbot = grid.talbot.combine(
         grid.tau_t, F[:, :, nf:].reshape(*F.shape[:2], *grid.talbot_shape)
     )
     f_tgrid, f_q = f_talbot[:, :, : grid.n_tg], f_talbot[:, :, grid.n_tg :]
     # value at 0+, Talbot below t_short, Fourier above
-    steps = f_fourier
     dis = np.max(np.abs(f_tgrid[:, :, js - 1 :] - f_fourier[:, :, js : js + cp]), axis=-1)
-    steps[:, :, 0] = jump
-    steps[:, :, 1:js] = f_tgrid[:, :, : js - 1]
-    return steps, f_q, dis
+    f_fourier[:, :, 0] = jump
+    f_fourier[:, :, 1:js] = f_tgrid[:, :, : js - 1]
+    steps = full[:, :, : grid.n_tau]
+    if nc == len(grid.maps):
+        return steps, f_q, dis
+    src = [grid.maps.index(_DERIVED[name]) for name in grid.maps[nc:]]
+    np.negative(steps[:, src], out=steps[:, nc:])
+    return steps, np.concatenate([f_q, -f_q[:, src]], axis=1), np.concatenate(
+        [dis, dis[:, src]], axis=1)
 
 
-def _signals(grid: _Grid, steps: NDArray) -> tuple[NDArray, NDArray]:
+def _signals(grid: _Grid, steps: NDArray, ws: _Workspace) -> tuple[NDArray, NDArray]:
     """``y`` and ``u`` on the internal grid, shape ``(m, n_grid)``."""
     m = steps.shape[0]
-    y = np.zeros((m, grid.n_grid))
-    u = np.zeros((m, grid.n_grid))
+    y = ws.get("y", (m, grid.n_grid))
+    u = ws.get("u", (m, grid.n_grid))
+    y.fill(0.0)
+    u.fill(0.0)
     for e in grid.events:
         k = grid.n_grid - e.index
-        y[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.y_map), :k]
-        u[:, e.index :] += e.amplitude * steps[:, grid.maps.index(e.u_map), :k]
+        tmp = ws.get("tmp", (m, k))
+        y[:, e.index :] += np.multiply(steps[:, grid.maps.index(e.y_map), :k], e.amplitude,
+                                       out=tmp)
+        u[:, e.index :] += np.multiply(steps[:, grid.maps.index(e.u_map), :k], e.amplitude,
+                                       out=tmp)
     return y, u
 
 
@@ -478,29 +569,36 @@ def _simpson(f: NDArray[np.float64], dt: float) -> tuple[float, float]:
 
 
 def _simpson_rows(f: NDArray[np.float64], dt: float) -> tuple[NDArray, NDArray]:
-    """:func:`_simpson` of every row of ``f``: the same operations on each row.
+    """:func:`_simpson` of every row of ``f`` (any leading shape): the same operations on each row.
 
     Each row's sums run along that row alone, so every value equals
-    :func:`_simpson` of the row bit for bit.
+    :func:`_simpson` of the row bit for bit. When ``m4 == me`` the estimate's
+    fine rule is the integral's own (the same sums of the same samples), so it
+    is not summed twice.
     """
     m = f.shape[-1] - 1
     if m < 2:
-        return np.array([trapezoid(r, dt) for r in f]), np.zeros(f.shape[0])
+        flat = f.reshape(-1, f.shape[-1])
+        return (np.array([trapezoid(r, dt) for r in flat]).reshape(f.shape[:-1]),
+                np.zeros(f.shape[:-1]))
     me = m - (m % 2)
-    s_h = dt / 3.0 * (f[:, 0] + f[:, me] + 4.0 * f[:, 1:me:2].sum(axis=-1)
-                      + 2.0 * f[:, 2:me - 1:2].sum(axis=-1))
-    g = f[:, me:]
+    s_h = dt / 3.0 * (f[..., 0] + f[..., me] + 4.0 * f[..., 1:me:2].sum(axis=-1)
+                      + 2.0 * f[..., 2:me - 1:2].sum(axis=-1))
+    g = f[..., me:]
     # the trapezoid of the odd last interval (metrics.trapezoid, row by row)
-    tail = dt * (g.sum(axis=-1) - 0.5 * (g[:, 0] + g[:, -1])) if g.shape[-1] >= 2 else 0.0
+    tail = dt * (g.sum(axis=-1) - 0.5 * (g[..., 0] + g[..., -1])) if g.shape[-1] >= 2 else 0.0
     if me < 4:
-        return s_h + tail, np.zeros(f.shape[0])
+        return s_h + tail, np.zeros(f.shape[:-1])
     m4 = me - (me % 4)
-    g = f[:, : m4 + 1]
-    s_a = dt / 3.0 * (g[:, 0] + g[:, -1] + 4.0 * g[:, 1:-1:2].sum(axis=-1)
-                      + 2.0 * g[:, 2:-1:2].sum(axis=-1))
-    g2 = g[:, ::2]
-    s_b = 2 * dt / 3.0 * (g2[:, 0] + g2[:, -1] + 4.0 * g2[:, 1:-1:2].sum(axis=-1)
-                          + 2.0 * g2[:, 2:-1:2].sum(axis=-1))
+    g = f[..., : m4 + 1]
+    if m4 == me:
+        s_a = s_h
+    else:
+        s_a = dt / 3.0 * (g[..., 0] + g[..., -1] + 4.0 * g[..., 1:-1:2].sum(axis=-1)
+                          + 2.0 * g[..., 2:-1:2].sum(axis=-1))
+    g2 = g[..., ::2]
+    s_b = 2 * dt / 3.0 * (g2[..., 0] + g2[..., -1] + 4.0 * g2[..., 1:-1:2].sum(axis=-1)
+                          + 2.0 * g2[..., 2:-1:2].sum(axis=-1))
     return s_h + tail, np.abs(s_a - s_b) / 15.0
 
 
@@ -531,15 +629,17 @@ def _window_integrals(grid: _Grid, steps: NDArray, f_q: NDArray, K: float) -> ND
             yw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.y_map)], x)
             uw += other.amplitude * _lagrange4(steps[:, grid.maps.index(other.u_map)], x)
         du = uw - uss
-        for i in range(m):
-            out[0, i] += float(np.dot(grid.w_q, np.abs(rw - yw[i]) * tw))
-            out[1, i] += float(np.dot(grid.w_q, uw[i] * uw[i]))
-            out[2, i] += float(np.dot(grid.w_q, du[i] * du[i]))
+        # integrands of all designs at once (elementwise); the dot products
+        # stay one per design, so that each is BLAS's ddot of that row alone
+        f = (np.abs(rw - yw) * tw, uw * uw, du * du)
+        for j in range(3):
+            for i in range(m):
+                out[j, i] += float(np.dot(grid.w_q, f[j][i]))
     return out
 
 
 def _grid_integrals(
-    grid: _Grid, y: NDArray, u: NDArray, K: float, window: NDArray
+    grid: _Grid, y: NDArray, u: NDArray, K: float, window: NDArray, ws: _Workspace
 ) -> tuple[NDArray, NDArray]:
     """Add the Simpson integrals beyond the windows to ``window``; their error estimates.
 
@@ -550,15 +650,19 @@ def _grid_integrals(
     phases = _steady_controls(grid, K)
     val = np.concatenate([window, np.zeros((1, m))])
     err = np.zeros((3, m))
-    full = (np.abs(grid.ref - y) * grid.t, u * u, None, np.abs(u))
+    # the four integrands as rows of one array, so that each segment takes one
+    # Simpson call; the deviation row is filled segment by segment
+    f = ws.get("integrands", (4, m, grid.n_grid))
+    np.abs(np.subtract(grid.ref, y, out=f[0]), out=f[0])
+    np.multiply(f[0], grid.t, out=f[0])
+    np.multiply(u, u, out=f[1])
+    np.abs(u, out=f[3])
     for (lo, hi), uss in zip(grid.segments, phases, strict=True):
-        du = u[:, lo : hi + 1] - uss
-        for j, f in enumerate(full):
-            seg = du * du if f is None else f[:, lo : hi + 1]
-            v, e = _simpson_rows(seg, grid.dt)
-            val[j] += v
-            if j < 3:
-                err[j] += e
+        du = np.subtract(u[:, lo : hi + 1], uss, out=f[2, :, lo : hi + 1])
+        np.multiply(du, du, out=du)
+        v, e = _simpson_rows(f[:, :, lo : hi + 1], grid.dt)
+        val += v
+        err += e[:3]
     return val, err
 
 
@@ -583,18 +687,24 @@ def _estimates(
 
 
 def _exact_chunk(
-    grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float
+    grid: _Grid, blocks: _Blocks, kp: NDArray, ki: NDArray, lam: NDArray, K: float,
+    ws: _Workspace, scenario: Scenario | None,
 ) -> list[ExactResult]:
-    F = _transforms(grid, blocks, kp, ki, lam)
+    """The results of one chunk; with a ``scenario``, its step metrics instead of signals."""
+    F = _transforms(grid, blocks, kp, ki, lam, ws)
     # Python's pow, not numpy's: numpy's vectorised power may differ by an ulp
     jump = np.array([a**b for a, b in zip(kp.tolist(), lam.tolist(), strict=True)])
-    steps, f_q, dis = _invert(grid, F, jump)
-    del F
-    y, u = _signals(grid, steps)
+    steps, f_q, dis = _invert(grid, F, jump, ws)
+    y, u = _signals(grid, steps, ws)
     win = _window_integrals(grid, steps, f_q, K)
-    totals, err = _grid_integrals(grid, y, u, K, win)
+    totals, err = _grid_integrals(grid, y, u, K, win, ws)
     est = _estimates(grid, dis, totals, err, totals[3])
     k = grid.k
+    if scenario is not None:
+        # from the workspace's rows: no copies of y and u
+        sm = step_metrics_batch(scenario.time(), y[:, ::k], scenario)
+        return [ExactResult(None, None, float(totals[0, i]), float(totals[1, i]), est[i],
+                            float(totals[2, i]), sm[i]) for i in range(kp.size)]
     return [
         ExactResult(y[i, ::k].copy(), u[i, ::k].copy(), float(totals[0, i]),
                     float(totals[1, i]), est[i], float(totals[2, i]))
@@ -602,10 +712,11 @@ def _exact_chunk(
     ]
 
 
-#: Designs per chunk: bounds the engine's working memory (about 2.4 MB per
-#: design at the paper's scenario, so about 20 MB per chunk). Larger chunks are
-#: no faster: the working set leaves the cache.
-CHUNK = 8
+#: Designs per chunk: bounds the engine's working memory, about 2 MB per
+#: design at the paper's scenario (so about 32 MB per chunk), which the thread
+#: keeps in its workspace between calls. Measured on populations of 30: 16 and
+#: 30 equally fast, 8 and 12 about 4 % slower, 1 about 40 % slower.
+CHUNK = 16
 
 
 def exact_batch(
@@ -615,15 +726,21 @@ def exact_batch(
     scenario: Scenario,
     settings: ExactSettings,
     chunk: int = CHUNK,
+    *,
+    signals: bool = True,
 ) -> list[ExactResult]:
     """Exact responses and integrals of stable, validated designs, in order.
 
     Designs are grouped by ``chi`` (each group shares the predictor blocks)
     and processed ``chunk`` at a time. Every design's result depends only on
     that design: the batched arithmetic is elementwise, and every reduction
-    runs over one design's samples.
+    runs over one design's samples. With ``signals=False`` the results keep
+    the step metrics of ``y`` (:func:`fosp_utils.metrics.step_metrics_batch`)
+    instead of ``y`` and ``u``, which spares two copies per design.
     """
     grid = _grid(scenario, settings)
+    ws = getattr(_local, "workspace", None) or _Workspace()
+    _local.workspace = None  # not shared with a nested call
     out: list[ExactResult | None] = [None] * len(designs)
     by_chi: dict[float, list[int]] = {}
     for i, d in enumerate(designs):
@@ -635,8 +752,12 @@ def exact_batch(
             kp = np.array([designs[i].kp for i in sel])
             ki = np.array([designs[i].ki for i in sel])
             lam = np.array([designs[i].lam for i in sel])
-            for i, r in zip(sel, _exact_chunk(grid, blocks, kp, ki, lam, plant.K), strict=True):
+            res = _exact_chunk(grid, blocks, kp, ki, lam, plant.K, ws,
+                               None if signals else scenario)
+            for i, r in zip(sel, res, strict=True):
                 out[i] = r
+    if ws.nbytes <= _KEEP_BYTES:
+        _local.workspace = ws
     return out  # type: ignore[return-value]
 
 
