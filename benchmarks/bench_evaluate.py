@@ -37,6 +37,7 @@ import tracemalloc
 import numpy as np
 
 from fosp_utils import Design, Plant, evaluate, evaluate_batch
+from fosp_utils import exact as exact_engine
 from fosp_utils.approx_sim import direct_port_simulate
 from fosp_utils.metrics import itae
 from fosp_utils.moga import PAPER_SPACE
@@ -134,6 +135,9 @@ def bench_batch(designs, reference):
     worst = max((e.error.worst() for e in out if e.stable), default=0.0)
     same = all(a.itae == b.itae and a.energy == b.energy and a.stable == b.stable
                for a, b in zip(out, reference, strict=True))
+    # The engine keeps a per-thread workspace between calls; drop it, so that
+    # the first traced population allocates it and the peak includes it.
+    exact_engine._local.workspace = None
     tracemalloc.start()
     peaks = []
     for p in pops:
@@ -144,7 +148,10 @@ def bench_batch(designs, reference):
     tracemalloc.stop()
     print(f"\n[2] evaluate_batch, {len(pops)} populations of {POP}:")
     print("    per design " + summary(per_design))
-    print(f"    peak memory per population: {max(peaks) / 2**20:.1f} MiB (tracemalloc)")
+    ws = exact_engine._local.workspace
+    print(f"    peak memory per population: {max(peaks) / 2**20:.1f} MiB (tracemalloc), "
+          f"including the workspace the engine keeps between calls "
+          f"({(ws.nbytes if ws is not None else 0) / 2**20:.1f} MiB)")
     print(f"    worst self-check over stable designs: {worst:.1e}")
     print(f"    every ITAE, energy and stable equal to evaluate's: {same}")
     return per_design
