@@ -90,8 +90,9 @@ results: sweep sweep-seeds sweep-mutation your-plant sweep-class sweep-converge 
 
 # Chapter 5b (issue 13 sec. 4-6): convergence, the deviation objective, the
 # approximated loop. Sized to fit together in about 6 minutes on two quiet
-# cores (the chapter states the sizes and why). Results go under $(FOSP_RESULTS)
-# if set, else results/.
+# cores (2026-12-15); 3.6 minutes since the speed-ups of 2026-12-18. The
+# chapter states the sizes and why. Results go under $(FOSP_RESULTS) if set,
+# else results/.
 RESULTS ?= $(or $(FOSP_RESULTS),results)
 CONVERGE_ARGS := --chi 0.6 1.0 1.4 --seeds 3
 .PHONY: sweep-converge sweep-deviation sweep-approx
