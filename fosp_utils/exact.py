@@ -274,10 +274,11 @@ def _check_spacing(events: list[_Event], t_end: float, t_short: float) -> None:
 _DERIVED = {"ud": "yr"}
 
 
-def _map_order(maps: set[str]) -> list[str]:
-    """The maps to invert (sorted), then those derived from them by negation."""
+def _map_order(maps: set[str]) -> tuple[list[str], int]:
+    """The maps to invert (sorted), then those derived from them by negation; how many to invert."""
     derived = sorted(m for m in maps if _DERIVED.get(m) in maps)
-    return sorted(maps - set(derived)) + derived
+    inverted = sorted(maps - set(derived))
+    return inverted + derived, len(inverted)
 
 
 @dataclass(frozen=True, eq=False)
@@ -336,14 +337,14 @@ def _grid(scenario: Scenario, settings: ExactSettings) -> _Grid:
         tw = e.time + tau_q
         earlier = [(o, (tw - o.time) / dt) for o in events if o.time < e.time]
         window.append((tw, scenario.reference(tw), earlier))
-    maps = _map_order({m for e in events for m in (e.y_map, e.u_map)})
+    maps, n_inverted = _map_order({m for e in events for m in (e.y_map, e.u_map)})
     bounds = [e.index + js for e in events]
     ends = [e.index for e in events[1:]] + [n_grid - 1]
     for arr in (s, tau_q, w_q, t):
         arr.setflags(write=False)
     return _Grid(
         dt=dt, k=k, js=js, n_grid=n_grid, n_tau=n_tau, events=events,
-        maps=maps, n_inverted=sum(m not in _DERIVED or _DERIVED[m] not in maps for m in maps),
+        maps=maps, n_inverted=n_inverted,
         fourier=fourier, talbot=talbot, s=s, inv_s=1.0 / s, nf=s_f.size,
         talbot_shape=s_t.shape, n_tg=tau_grid.size, tau_q=tau_q, w_q=w_q, tau_t=tau_t,
         t=t, ref=scenario.reference(t), window=window,

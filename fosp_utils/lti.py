@@ -131,13 +131,11 @@ def closed_loop_frd(
         check_choice("map", map, tuple(CLOSED_LOOP_MAPS))
     w = _omega(omega)
     lr = loop_responses(1j * w, design, plant=plant, model=model)
-    if map is not None:
-        import control
-
-        return control.frd(getattr(lr, map), w)
-    data = np.array([[lr.yr, lr.yd], [lr.ur, lr.ud]])
     import control
 
+    if map is not None:
+        return control.frd(getattr(lr, map), w)
+    data = np.array([[lr.yr, lr.yd], [lr.ur, lr.ud]])
     return control.frd(data, w, inputs=["r", "d"], outputs=["y", "u"])
 
 

@@ -354,7 +354,7 @@ def _sector_distance(m: NDArray) -> NDArray:
     return np.where(m >= np.pi / 2, 1.0, np.sin(np.clip(m, 0.0, np.pi / 2)))
 
 
-def _pick_radius(lnr: NDArray, tests, first: int = 80) -> tuple[float, bool, float]:
+def _pick_radius(lnr: NDArray, tests, first: int) -> tuple[float, bool, float]:
     """First radius along ``lnr`` (ordered outward from the corners) passing a test.
 
     The magnitude test wins if it passes within ``_PREFER_MAGNITUDE_DECADES``
@@ -455,10 +455,13 @@ def _choose_bands(designs: Sequence[Design], all_terms: list, K: float) -> list:
     kp = np.array([d.kp for d in designs])[:, None]
     ki = np.array([d.ki for d in designs])[:, None]
     lam = np.array([d.lam for d in designs])[:, None]
+    # rows whose range is longer than a window get their first window here
+    arc_batched = (n_grid - lo > _WINDOW).tolist()
+    indent_batched = (hi + 1 > _WINDOW).tolist()
     # big arc, grouped by the structure of the lag terms
     groups: dict[tuple, list[int]] = {}
     for j, t in enumerate(all_terms):
-        if n_grid - lo[j] > _WINDOW:
+        if arc_batched[j]:
             iD = int(np.argmin([x[2] for x in t]))
             groups.setdefault((len(t), iD, t[iD][0] > 0.0), []).append(j)
     for (nt, iD, positive), rows in groups.items():
@@ -472,7 +475,7 @@ def _choose_bands(designs: Sequence[Design], all_terms: list, K: float) -> list:
         for j, v in zip(rows, res, strict=True):
             omega[j] = v
     # small quarter circle
-    rows = [j for j in range(m) if hi[j] + 1 > _WINDOW]
+    rows = [j for j in range(m) if indent_batched[j]]
     if rows:
         r = np.array(rows)
         lnr = _LOG10_GRID[hi[r][:, None] - steps] * _LN10
@@ -488,9 +491,9 @@ def _choose_bands(designs: Sequence[Design], all_terms: list, K: float) -> list:
         # a row that had its first window and did not settle goes straight to
         # the full range (the first window would give what it gave here)
         w = omega[j] if omega[j] is not None else _choose_omega(
-            d.kp, d.ki, d.lam, t, tried=n_grid - lo[j] > _WINDOW)
+            d.kp, d.ki, d.lam, t, tried=arc_batched[j])
         e = eps[j] if eps[j] is not None else _choose_eps(
-            d.kp, d.ki, d.lam, t, K, tried=hi[j] + 1 > _WINDOW)
+            d.kp, d.ki, d.lam, t, K, tried=indent_batched[j])
         out.append((w, e))
     return out
 
