@@ -11,6 +11,11 @@ The public contract is small::
 
 The older form ``evaluate(kp, ki, lam, chi, plant=..., ...)`` gives the same
 result bit for bit.
+
+``import fosp_utils`` does not import scipy, python-control or matplotlib:
+the functions that need them import them when first called. Each process of
+a sweep pays for its imports, and scipy alone is about 0.4 s of start-up on a
+2-core machine; a sweep worker needs none of the three.
 """
 
 from fosp_utils.approx import ApproxSettings

@@ -21,8 +21,9 @@ depend on the design is computed once and cached: per scenario and settings
 the grid, the abscissae of both inversions and the quadrature rule
 (:func:`_grid`); per plant, model and chi the plant and predictor blocks on
 those abscissae (:func:`_blocks`). A GA job keeps chi, plant and model fixed,
-so what remains per design is one complex logarithm and one exponential per
-abscissa (the controller), the loop algebra, one inverse real FFT per map and
+so what remains per design is one real logarithm, one ``atan2`` and one
+complex exponential per abscissa (the controller,
+:func:`fosp_utils.models.fopi_power_inplace`), the loop algebra, one inverse real FFT per map and
 the short-time Talbot sums. ``U/D = -Y/R`` is not inverted but negated
 (:data:`_DERIVED`), and the scratch arrays are reused from chunk to chunk
 (:class:`_Workspace`): fresh ones cost a page fault per page.
@@ -64,7 +65,7 @@ from numpy.typing import NDArray
 
 from fosp_utils.invlap import FourierSeries, Talbot
 from fosp_utils.metrics import StepMetrics, step_metrics_batch, trapezoid
-from fosp_utils.models import Design, Plant, predictor_responses
+from fosp_utils.models import Design, Plant, fopi_power_inplace, predictor_responses
 from fosp_utils.scenario import Scenario
 
 __all__ = [
@@ -441,9 +442,7 @@ def _transforms(
     gc = ws.get("gc", (m, n), np.complex128)
     np.divide(ki[:, None], s, out=gc)
     np.add(gc, kp[:, None], out=gc)
-    np.log(gc, out=gc)
-    np.multiply(gc, lam[:, None], out=gc)
-    np.exp(gc, out=gc)
+    fopi_power_inplace(gc, lam[:, None], ws.get("r2", (m, n)), ws.get("sq", (m, n)))
     delta = ws.get("inv", (m, n), np.complex128)
     np.multiply(gc, b.gp1 if b.perfect else b.h, out=delta)
     np.add(delta, 1.0, out=delta)

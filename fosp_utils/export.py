@@ -105,7 +105,6 @@ import os
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from fosp_utils._validate import check_positive, check_real
@@ -413,6 +412,8 @@ def simulate_sampled(ctrl: ExportedController, plant: Plant | None = None,
     big = np.zeros((nx + 1, nx + 1))
     big[:nx, :nx] = A * h
     big[:nx, nx:] = B * h
+    import scipy.linalg  # scipy on first use: see the package docstring
+
     E = scipy.linalg.expm(big)
     Ad, Bd = E[:nx, :nx], E[:nx, nx]
     Cv = C[0]

@@ -49,8 +49,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import brentq
-from scipy.special import gammainc
 
 from fosp_utils._validate import check_half_open
 from fosp_utils.invlap import FourierSeries
@@ -127,6 +125,8 @@ def limit_output(t: ArrayLike, chi: float, plant: Plant = _PAPER_PLANT,
     ndarray
         ``y`` in output units, the shape of ``t``.
     """
+    from scipy.special import gammainc  # scipy on first use: see the package docstring
+
     chi = _check(chi, plant, scenario)
     t = np.asarray(t, dtype=float)
     y = np.zeros_like(t)
@@ -143,6 +143,8 @@ def _error(t: float, chi: float, plant: Plant, scenario: Scenario) -> float:
 
 def _antiderivative(t: float, terms, r: float, t_r: float, T: float) -> float:
     """``int_0^t e(s) s ds`` of the signed error, from the closed forms."""
+    from scipy.special import gammainc
+
     total = 0.5 * r * max(t * t - t_r * t_r, 0.0) if t > t_r else 0.0
     for c, a, ts in terms:
         if t <= ts:
@@ -157,6 +159,8 @@ def _antiderivative(t: float, terms, r: float, t_r: float, T: float) -> float:
 def _abs_integral(lo: float, hi: float, chi: float, plant: Plant, scenario: Scenario,
                   samples: int) -> float:
     """``int_lo^hi |e| t dt`` on an interval where ``e`` is smooth."""
+    from scipy.optimize import brentq
+
     # Sign changes: bracket on a grid graded towards lo (the error moves
     # fastest just after a step), then refine; each piece is closed form.
     u = np.linspace(0.0, 1.0, samples + 1)

@@ -57,8 +57,6 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import scipy.optimize
-import scipy.special
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Identification", "identify", "step_response", "MIN_ROWS"]
@@ -127,6 +125,8 @@ class Identification:
 def step_response(t: ArrayLike, K: float, T: float, n: float, L: float = 0.0,
                   t0: float = 0.0, A: float = 1.0, y0: float = 0.0) -> NDArray[np.float64]:
     """Exact response of ``K e^{-L s}/(T s + 1)**n`` to a step ``A`` at ``t0``, plus ``y0``."""
+    import scipy.special  # scipy on first use: see the package docstring
+
     x = np.maximum(np.asarray(t, dtype=float) - t0 - L, 0.0) / T
     return y0 + K * A * scipy.special.gammainc(n, x)
 
@@ -225,6 +225,8 @@ def identify(t: ArrayLike, u: ArrayLike, y: ArrayLike, delay: bool = True,
     t_span = float(t[-1] - t0)
     lo = np.array([-np.inf, -np.inf, 1e-6 * t_span, _N_BOUNDS[0], 0.0])
     hi = np.array([np.inf, np.inf, 1e3 * t_span, _N_BOUNDS[1], t_span])
+    import scipy.optimize
+
     model = _StepModel(t, y, t0, A, delay)
     best = None
     for p0 in _starting_values(t, y, j, A, delay, lo, hi):
@@ -319,6 +321,8 @@ class _StepModel:
         return (step_response(self.t, K, T, n, L, self.t0, self.A, y0) - self.y) / self.scale_y
 
     def jacobian(self, p: NDArray) -> NDArray:
+        import scipy.special
+
         y0, K, T, n, L = self.unpack(p)
         t, A = self.t, self.A
         x = np.maximum(t - self.t0 - L, 0.0) / T

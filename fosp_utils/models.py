@@ -269,7 +269,57 @@ def fopi_response(s: ArrayLike, kp: float, ki: float, lam: float) -> NDArray[np.
         Gains and order; see :class:`Design`.
     """
     s = _as_complex(s)
-    return np.exp(lam * np.log(kp + ki / s))
+    q = np.ascontiguousarray(kp + ki / s, dtype=np.complex128).reshape(1, -1)
+    lam_row = np.array([[lam]], dtype=float)
+    r2, sq = np.empty(q.shape), np.empty(q.shape)
+    return fopi_power_inplace(q, lam_row, r2, sq).reshape(s.shape)
+
+
+def fopi_power_inplace(q: NDArray[np.complex128], lam: NDArray[np.float64],
+                       r2: NDArray[np.float64], sq: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """``q <- q**lam = exp(lam log q)`` row by row, in place; returns ``q``.
+
+    The kernel of :func:`fopi_response` and of the batched engine
+    (:mod:`fosp_utils.exact`), which therefore agree bit for bit.
+
+    ``log q = log(|q|^2) / 2 + i atan2(Im q, Re q)``, one real logarithm and
+    one ``atan2`` instead of the C library's complex logarithm, which costs
+    twice as much (0.39 against about 0.2 ms per design on the paper's 10,680
+    abscissae, measured 2026-12-18 on a 2-core AMD EPYC): the library takes
+    extra precision where ``|q|`` is near 1. There the real part here has an
+    absolute error of a few ulps of 1, which ``exp`` turns into a relative
+    error of ``Gc`` of the same few ulps. Elements whose ``|q|^2`` overflows,
+    underflows or is not a normal number fall back to the complex logarithm,
+    element by element, so that a row's result never depends on the rows
+    beside it.
+
+    Parameters
+    ----------
+    q : ndarray of complex128, shape (m, n), C-contiguous
+        ``kp + ki / s`` of ``m`` designs at ``n`` abscissae; overwritten.
+    lam : ndarray of float, shape (m, 1)
+        Each row's order.
+    r2, sq : ndarray of float, shape (m, n)
+        Scratch space.
+    """
+    parts = q.view(np.float64).reshape(*q.shape, 2)
+    re, im = parts[..., 0], parts[..., 1]
+    np.multiply(re, re, out=r2)
+    np.add(r2, np.multiply(im, im, out=sq), out=r2)
+    bad = ~(r2 >= _TINY) | ~(r2 <= _HUGE)  # also NaN
+    rows, cols = np.nonzero(bad)
+    fallback = lam[rows, 0] * np.log(q[rows, cols]) if rows.size else None
+    np.log(r2, out=r2)
+    np.arctan2(im, re, out=im)
+    np.multiply(r2, 0.5 * lam, out=re)  # 0.5 lam is exact, so this is lam (r2 / 2)
+    np.multiply(im, lam, out=im)
+    if fallback is not None:
+        q[rows, cols] = fallback
+    return np.exp(q, out=q)
+
+
+_TINY = float(np.finfo(np.float64).tiny)
+_HUGE = float(np.finfo(np.float64).max)
 
 
 def predictor_responses(

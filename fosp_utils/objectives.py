@@ -48,23 +48,37 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
     plant, model, chi, method, scenario = job.plant, job.model, job.chi, job.method, job.scenario
     approx = job.approx
 
+    # The objective is a pure function of the design, and a GA proposes the
+    # same design more than once (a crossover of two copies of one parent, a
+    # mutation clipped back to a bound): about 4 % of the paper sweep's
+    # evaluations. Each distinct design is simulated once per job; the bytes
+    # of its floats are the key, so only identical designs share a score.
+    scores: dict[bytes, tuple[float, float]] = {}
+
     def f(X: NDArray[np.float64]) -> NDArray[np.float64]:
-        # One batched call per population: the engine shares the grid, plant and
-        # model work across designs and gives each design the floats evaluate()
-        # would (tests/batch_test.py).
         X = np.asarray(X, dtype=float)
-        designs = np.column_stack([X[:, :3], np.full(len(X), chi)])
-        try:
-            evs = evaluate_batch(designs, plant=plant, model=model, method=method,
-                                 scenario=scenario, approx_settings=approx)
-        except Exception as e:
-            raise RuntimeError(
-                f"evaluate_batch failed for {len(X)} designs at chi={chi!r}, method={method!r}"
-            ) from e
-        out = np.empty((len(X), 2))
-        for i, ev in enumerate(evs):
-            out[i] = ((getattr(ev, first), getattr(ev, second)) if ev.stable
-                      else (math.inf, math.inf))
-        return out
+        keys = [row.tobytes() for row in np.ascontiguousarray(X[:, :3])]
+        todo: dict[bytes, int] = {}
+        for i, key in enumerate(keys):
+            if key not in scores:
+                todo.setdefault(key, i)
+        if todo:
+            rows = np.fromiter(todo.values(), dtype=np.intp, count=len(todo))
+            designs = np.column_stack([X[rows, :3], np.full(len(rows), chi)])
+            # One batched call per population: the engine shares the grid, plant
+            # and model work across designs and gives each design the floats
+            # evaluate() would, whatever the batch around it (tests/batch_test.py).
+            try:
+                evs = evaluate_batch(designs, plant=plant, model=model, method=method,
+                                     scenario=scenario, approx_settings=approx)
+            except Exception as e:
+                raise RuntimeError(
+                    f"evaluate_batch failed for {len(rows)} designs at chi={chi!r}, "
+                    f"method={method!r}"
+                ) from e
+            for key, ev in zip(todo, evs, strict=True):
+                scores[key] = ((getattr(ev, first), getattr(ev, second)) if ev.stable
+                               else (math.inf, math.inf))
+        return np.array([scores[key] for key in keys], dtype=float).reshape(len(keys), 2)
 
     return f

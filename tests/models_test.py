@@ -172,3 +172,20 @@ def test_validate_helpers_keep_their_contract():
                    (np.bool_(False), check_real), (float("nan"), check_real)]:
         with pytest.raises(ValueError, match="^x must|^n must"):
             f("n" if f is check_int else "x", bad)
+
+
+def test_a_sweep_worker_imports_neither_scipy_nor_control_nor_matplotlib():
+    # A fresh interpreter: other tests have imported all three into this one.
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, fosp_utils, fosp_utils.executors, fosp_utils.objectives\n"
+        "heavy = {'scipy', 'control', 'matplotlib'}\n"
+        "print(sorted({m.split('.')[0] for m in sys.modules} & heavy))\n"
+        "consts = ('ACCURACY_THRESHOLD', 'PAPER_SCENARIO')\n"
+        "print(all(callable(getattr(fosp_utils, n)) or n in consts for n in fosp_utils.__all__))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split("\n")[:2] == ["[]", "True"]
