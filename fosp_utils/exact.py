@@ -440,7 +440,7 @@ def _transforms(
     m, n = kp.size, s.size
     maps = grid.maps[: grid.n_inverted]
     gc = ws.get("gc", (m, n), np.complex128)
-    np.divide(ki[:, None], s, out=gc)
+    np.multiply(ki[:, None], grid.inv_s, out=gc)
     np.add(gc, kp[:, None], out=gc)
     fopi_power_inplace(gc, lam[:, None], ws.get("r2", (m, n)), ws.get("sq", (m, n)))
     delta = ws.get("inv", (m, n), np.complex128)

@@ -269,7 +269,9 @@ def fopi_response(s: ArrayLike, kp: float, ki: float, lam: float) -> NDArray[np.
         Gains and order; see :class:`Design`.
     """
     s = _as_complex(s)
-    q = np.ascontiguousarray(kp + ki / s, dtype=np.complex128).reshape(1, -1)
+    # ki (1/s), not ki/s: a product by the reciprocal, which the batched
+    # engine keeps per grid, costs a seventh of a complex division.
+    q = np.ascontiguousarray(kp + ki * (1.0 / s), dtype=np.complex128).reshape(1, -1)
     lam_row = np.array([[lam]], dtype=float)
     r2, sq = np.empty(q.shape), np.empty(q.shape)
     return fopi_power_inplace(q, lam_row, r2, sq).reshape(s.shape)
@@ -304,12 +306,14 @@ def fopi_power_inplace(q: NDArray[np.complex128], lam: NDArray[np.float64],
     """
     parts = q.view(np.float64).reshape(*q.shape, 2)
     re, im = parts[..., 0], parts[..., 1]
-    np.multiply(re, re, out=r2)
-    np.add(r2, np.multiply(im, im, out=sq), out=r2)
-    bad = ~(r2 >= _TINY) | ~(r2 <= _HUGE)  # also NaN
-    rows, cols = np.nonzero(bad)
-    fallback = lam[rows, 0] * np.log(q[rows, cols]) if rows.size else None
-    np.log(r2, out=r2)
+    fallback = None
+    with np.errstate(over="ignore", under="ignore", divide="ignore", invalid="ignore"):
+        np.multiply(re, re, out=r2)
+        np.add(r2, np.multiply(im, im, out=sq), out=r2)
+        if not (r2.min() >= _TINY and r2.max() <= _HUGE):  # also NaN; rare: test in bulk first
+            rows, cols = np.nonzero(~(r2 >= _TINY) | ~(r2 <= _HUGE))
+            fallback = lam[rows, 0] * np.log(q[rows, cols])
+        np.log(r2, out=r2)
     np.arctan2(im, re, out=im)
     np.multiply(r2, 0.5 * lam, out=re)  # 0.5 lam is exact, so this is lam (r2 / 2)
     np.multiply(im, lam, out=im)

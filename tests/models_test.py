@@ -32,6 +32,40 @@ def test_fopi_equals_the_factored_form_of_eq7():
     assert np.allclose(fopi_response(S, kp, ki, lam), ref, rtol=1e-12)
 
 
+def test_fopi_agrees_with_mpmath_to_a_few_ulps_on_both_sides_of_the_imaginary_axis():
+    # Abscissae like the engine's: the damped Fourier line and Talbot-like
+    # points with negative real parts, |q| from tiny to large, and |q| near 1.
+    import mpmath as mp
+
+    mp.mp.dps = 30
+    rng = np.random.default_rng(7)
+    s = np.concatenate([0.0135 + 1j * np.linspace(0.0, 25.0, 60),
+                        rng.uniform(-30, 5, 60) + 1j * rng.uniform(-40, 40, 60),
+                        np.array([-0.5 + 1e-9j, 1e-3 - 2e-3j, 1e6 + 1e7j])])
+    for kp, ki, lam in [(3.0, 0.4, 1.7), (0.01, 2.0, 0.3), (20.0, 0.001, 1.99), (1.0, 0.0, 0.5)]:
+        got = fopi_response(s, kp, ki, lam)
+        ref = np.array([complex(mp.power(mp.mpf(kp) + mp.mpf(ki) / mp.mpc(z), lam)) for z in s])
+        assert np.max(np.abs(got - ref) / np.abs(ref)) < 2e-14, (kp, ki, lam)
+
+
+def test_the_controller_kernel_falls_back_to_the_complex_log_out_of_range():
+    # |q|^2 overflows, underflows or is NaN: those elements alone take np.log,
+    # the others keep the real formulation (a row never depends on its neighbours).
+    from fosp_utils.models import fopi_power_inplace
+
+    q = np.array([[1e200 + 1e200j, 2 + 3j, 1e-170 - 1e-170j, 0.5 - 0.1j],
+                  [2 + 3j, complex(np.nan, 1.0), 2 + 3j, 2 + 3j]])
+    lam = np.array([[0.7], [1.3]])
+    with np.errstate(all="raise"):  # no warning escapes the kernel
+        got = fopi_power_inplace(q.copy(), lam, np.empty(q.shape), np.empty(q.shape))
+    ref = np.exp(lam * np.log(q))
+    ok = np.isfinite(ref)
+    assert np.allclose(got[ok], ref[ok], rtol=1e-15, atol=0)
+    assert np.isnan(got[1, 1])
+    alone = fopi_power_inplace(q[:1, 1:2].copy(), lam[:1], np.empty((1, 1)), np.empty((1, 1)))
+    assert alone[0, 0] == got[0, 1] and got[1, 0] == got[1, 2] == got[1, 3]
+
+
 def test_fopi_integer_order_is_the_pi():
     assert np.allclose(fopi_response(S, 3.0, 0.4, 1.0), 3.0 + 0.4 / S, rtol=1e-13)
 
