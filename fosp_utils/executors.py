@@ -30,7 +30,7 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
 from fosp_utils.experiment import Job, objective_function
-from fosp_utils.store import result_document
+from fosp_utils.store import known_fingerprints, result_document, seed_fingerprints
 
 __all__ = [
     "ComputedJob",
@@ -263,10 +263,15 @@ def _watch_parent() -> None:
         time.sleep(PARENT_POLL_SECONDS)
 
 
-def _worker_init() -> None:
+def _worker_init(fingerprints: dict | None = None) -> None:
     # Ctrl-C reaches the whole foreground process group; the client handles
     # it and stops the workers, which must not print tracebacks of their own.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # The client's module fingerprints: a worker re-parses only a module that
+    # changed since. Parsing the result-code modules costs about 0.16 s, which
+    # every worker paid before writing its first result.
+    if fingerprints:
+        seed_fingerprints(fingerprints)
     threading.Thread(target=_watch_parent, daemon=True, name="fosp-parent-watch").start()
 
 
@@ -311,7 +316,8 @@ class ProcessPoolJobExecutor(JobExecutor):
             self._env.enter_context(_single_threaded_children())
         ctx = multiprocessing.get_context(self.context)
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
-                                         initializer=_worker_init)
+                                         initializer=_worker_init,
+                                         initargs=(known_fingerprints(),))
         return self._pool
 
     def submit(self, job: Job) -> Future[ComputedJob]:

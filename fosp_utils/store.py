@@ -215,6 +215,21 @@ def _fingerprint_of(path: Path) -> str:
     return _FINGERPRINTS[key]
 
 
+def known_fingerprints() -> dict[tuple[str, int, int], str]:
+    """A copy of this process's module fingerprints, keyed by ``(path, mtime_ns, size)``.
+
+    For :func:`seed_fingerprints` in a worker process: the key is checked
+    against the file before a fingerprint is used, so a module edited since
+    is parsed again.
+    """
+    return dict(_FINGERPRINTS)
+
+
+def seed_fingerprints(fingerprints: dict[tuple[str, int, int], str]) -> None:
+    """Add fingerprints computed by another process (:func:`known_fingerprints`)."""
+    _FINGERPRINTS.update(fingerprints)
+
+
 def package_versions() -> dict[str, str]:
     """Versions of Python and of the numerical packages a result depends on."""
     import deap

@@ -401,3 +401,15 @@ def test_an_exact_job_file_holds_the_engines_numbers_bit_for_bit(tmp_path):
                                          strict=True):
         e = evaluate(float(kp), float(ki), float(lam), 0.6)
         assert (e.itae, e.energy) == (itae, energy)
+
+
+def test_a_seeded_fingerprint_is_used_only_while_its_file_is_unchanged(tmp_path):
+    # What a sweep worker receives from its client (executors._worker_init).
+    path = tmp_path / "mod.py"
+    path.write_text("x = 1\n")
+    st = path.stat()
+    store.seed_fingerprints({(str(path), st.st_mtime_ns, st.st_size): "seeded"})
+    assert store._fingerprint_of(path) == "seeded"
+    assert store.known_fingerprints()[(str(path), st.st_mtime_ns, st.st_size)] == "seeded"
+    path.write_text("x = 12\n")  # another size (and mtime): parsed afresh
+    assert store._fingerprint_of(path) == store.code_fingerprint("x = 12\n")
