@@ -24,12 +24,20 @@ import time
 import traceback
 from abc import ABC, abstractmethod
 from collections.abc import Iterable, Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import (
+    FIRST_COMPLETED,
+    Executor,
+    Future,
+    InvalidStateError,
+    ProcessPoolExecutor,
+    ThreadPoolExecutor,
+    wait,
+)
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
-from fosp_utils.experiment import Job, objective_function
+from fosp_utils.experiment import Job, objective_entry, objective_function
 from fosp_utils.store import known_fingerprints, result_document, seed_fingerprints
 
 __all__ = [
@@ -38,7 +46,10 @@ __all__ = [
     "JobExecutor",
     "InProcessExecutor",
     "ProcessPoolJobExecutor",
+    "SharedPoolExecutor",
+    "THREAD_SAFE_ENGINES",
     "compute_job",
+    "job_simulates",
     "single_thread_env",
     "PARENT_POLL_SECONDS",
 ]
@@ -66,6 +77,9 @@ class ComputedJob:
 # one job at a time per process, even when an executor runs several threads in
 # one process (a dask worker with --nthreads > 1).
 _RANDOM_LOCK = threading.Lock()
+#: Engines whose runs touch no process-wide state: gamultiobj draws from its
+#: own numpy Generator and never from the random module.
+THREAD_SAFE_ENGINES = frozenset({"gamultiobj"})
 
 
 def compute_job(job: Job) -> ComputedJob:
@@ -77,15 +91,26 @@ def compute_job(job: Job) -> ComputedJob:
     """
     from fosp_utils.moga import run
 
-    with _RANDOM_LOCK:
-        state = random.getstate()
-        t0 = time.perf_counter()
-        try:
-            res = run(objective_function(job), job.space, job.settings, job.seed)
-        finally:
-            random.setstate(state)
+    t0 = time.perf_counter()
+    if job.settings.engine not in THREAD_SAFE_ENGINES:
+        with _RANDOM_LOCK:
+            state = random.getstate()
+            try:
+                res = run(objective_function(job), job.space, job.settings, job.seed)
+            finally:
+                random.setstate(state)
+    else:
+        # gamultiobj draws from its own numpy Generator and never touches the
+        # random module, so several of its runs may share a process
+        # (SharedPoolExecutor runs them in threads).
+        res = run(objective_function(job), job.space, job.settings, job.seed)
     doc = result_document(job, res)
     return ComputedJob(doc, len(res.F_eval), time.perf_counter() - t0)
+
+
+def job_simulates(job: Job) -> bool:
+    """Whether ``job``'s objective simulates its designs (:mod:`fosp_utils.objectives`)."""
+    return objective_entry(job.objective).factory.startswith("fosp_utils.objectives:")
 
 
 @dataclass(frozen=True)
@@ -352,3 +377,164 @@ class ProcessPoolJobExecutor(JobExecutor):
                     p.kill()
             pool.shutdown(wait=False, cancel_futures=True)
         self._restore_env()
+
+
+class SharedPoolExecutor(JobExecutor):
+    """Jobs' GAs in threads of this process, their simulations in ``workers`` processes.
+
+    A :class:`ProcessPoolJobExecutor` gives each worker whole jobs, so a sweep
+    of 9 jobs on 2 workers runs in 5 rounds and its last job runs alone, one
+    core idle. Here every job in flight sends each population (in parts of
+    at most :data:`fosp_utils.exact.CHUNK` designs,
+    :func:`fosp_utils.objectives.simulations_on`) to one shared pool, so the
+    workers stay busy until the last population, and a single job uses
+    every core. The GA steps (a few ms per generation) run here, in one
+    thread per job.
+
+    Parameters
+    ----------
+    workers : int
+        Worker processes, >= 1; each has one BLAS thread.
+    context : {"spawn", "forkserver"}
+        Start method of the workers.
+    in_flight : int or None
+        Jobs run at once (their GA threads); default ``max(16, 4 * workers)``,
+        enough that the jobs of a small sweep all progress together.
+
+    Notes
+    -----
+    Results are the same bit for bit as with any other executor: a design's
+    scores do not depend on the batch it was simulated in. Jobs whose engine
+    is not in :data:`THREAD_SAFE_ENGINES` (nsga2 rebinds DEAP's random
+    module) and objectives that simulate nothing (the test problems) run as
+    whole jobs in the workers, as with :class:`ProcessPoolJobExecutor`. A
+    worker that dies breaks the pool: the jobs whose populations were in it
+    fail (and are retried by :meth:`map_unordered`) and the next population
+    starts a fresh pool. An interrupted sweep loses the jobs in flight, up to
+    ``in_flight`` of them.
+    """
+
+    def __init__(self, workers: int, context: str = "spawn", in_flight: int | None = None) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        if context not in ("spawn", "forkserver"):
+            raise ValueError(f"context must be 'spawn' or 'forkserver', got {context!r}")
+        if in_flight is None:
+            in_flight = max(16, 4 * workers)
+        if isinstance(in_flight, bool) or not isinstance(in_flight, int) or in_flight < 1:
+            raise ValueError(f"in_flight must be an integer >= 1, got {in_flight!r}")
+        self.workers, self.context, self.capacity = workers, context, in_flight
+        self.name = (f"shared process pool ({workers} workers, {context}; "
+                     f"up to {in_flight} jobs' GAs in threads here)")
+        self._procs = ProcessPoolJobExecutor(workers, context)
+        self._threads: ThreadPoolExecutor | None = None
+        self._restart = threading.Lock()
+        self._active = 0  # jobs whose GA runs in a thread here
+        self._closed = False
+
+    def submit(self, job: Job) -> Future[ComputedJob]:
+        """Start ``job``: its GA in a thread here, or the whole job in a worker (see Notes)."""
+        if job.settings.engine not in THREAD_SAFE_ENGINES or not job_simulates(job):
+            return _detached(_Populations(self).submit(compute_job, job))
+        if self._threads is None:
+            self._threads = ThreadPoolExecutor(self.capacity, thread_name_prefix="fosp-ga")
+        return self._threads.submit(self._run, job)
+
+    def _run(self, job: Job) -> ComputedJob:
+        from fosp_utils.objectives import simulations_on
+
+        with self._restart:
+            self._active += 1
+        try:
+            with simulations_on(_Populations(self)):
+                return compute_job(job)
+        finally:
+            with self._restart:
+                self._active -= 1
+
+    def parts(self, m: int) -> int:
+        """Tasks to split a population of ``m`` designs into.
+
+        One while at least as many jobs run as there are workers (each task
+        costs this process some pickling and thread hand-offs); else parts of
+        at most :data:`fosp_utils.exact.CHUNK` designs, so that the last jobs
+        of a sweep, or a sweep of one job, use every worker.
+        """
+        from fosp_utils.exact import CHUNK
+
+        if self._active >= self.workers:
+            return 1
+        return min(self.workers, -(-m // CHUNK))
+
+    def _pool(self) -> ProcessPoolExecutor:
+        with self._restart:
+            if self._closed:
+                raise RuntimeError("the executor is closed")
+            return self._procs._pool or self._procs._start()
+
+    def _restart_pool(self, broken: ProcessPoolExecutor) -> ProcessPoolExecutor:
+        with self._restart:
+            if self._closed:
+                raise RuntimeError("the executor is closed")
+            if self._procs._pool is broken:  # not restarted by another thread already
+                broken.shutdown(wait=False, cancel_futures=True)
+                self._procs._pool = None
+            return self._procs._pool or self._procs._start()
+
+    def close(self) -> None:
+        """Wait for the jobs in flight, then stop the workers and restore the environment."""
+        if self._threads is not None:
+            self._threads.shutdown(wait=True, cancel_futures=True)
+            self._threads = None
+        with self._restart:
+            self._closed = True
+        self._procs.close()
+
+    def abort(self) -> None:
+        """Kill the workers now; the jobs in flight fail at their next population."""
+        with self._restart:
+            self._closed = True  # no GA thread may start a fresh pool
+        self._procs.abort()
+        if self._threads is not None:
+            self._threads.shutdown(wait=False, cancel_futures=True)
+            self._threads = None
+
+
+def _detached(inner: Future[ComputedJob]) -> Future[ComputedJob]:
+    """A future that follows ``inner`` but whose cancellation leaves ``inner`` alone.
+
+    Python 3.11's process pool, when it breaks, sets an exception on every
+    queued future and raises (in its own thread, printing a traceback) if
+    one of them was cancelled: which is what :meth:`JobExecutor.map_unordered`
+    does to queued jobs on an interrupt.
+    """
+    outer: Future[ComputedJob] = Future()
+
+    def relay(f: Future[ComputedJob]) -> None:
+        try:
+            if f.cancelled():
+                outer.cancel()
+            elif f.exception() is not None:
+                outer.set_exception(f.exception())
+            else:
+                outer.set_result(f.result())
+        except InvalidStateError:  # outer was cancelled meanwhile
+            pass
+
+    inner.add_done_callback(relay)
+    return outer
+
+
+class _Populations(Executor):
+    """What a job's objective submits its populations to: the shared pool, restarted if broken."""
+
+    def __init__(self, owner: SharedPoolExecutor) -> None:
+        self._owner = owner
+        self.parts = owner.parts
+
+    def submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def, override]
+        pool = self._owner._pool()
+        try:
+            return pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool:
+            return self._owner._restart_pool(pool).submit(fn, *args, **kwargs)

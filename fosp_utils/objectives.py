@@ -3,20 +3,73 @@
 Registered in :data:`fosp_utils.experiment.OBJECTIVES`; a result file names
 its objective, so the function here is part of what the result-code hash
 covers.
+
+Where the simulations run
+-------------------------
+By default in the calling thread. An executor that runs a job's GA in a
+thread of its own process and the simulations in a pool of worker processes
+(:class:`fosp_utils.executors.SharedPoolExecutor`) sets, for that thread, an
+executor of populations (:func:`simulations_on`): each population is then
+split into ``executor.parts(m)`` parts (by default parts of at most
+:data:`fosp_utils.exact.CHUNK` designs), scored by :func:`score_designs` in
+the workers. A design's scores depend only on the
+design, never on the batch around it (tests/batch_test.py), so the job's
+result is the same bit for bit wherever its simulations ran.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from concurrent.futures import Executor
+from contextlib import contextmanager
+from contextvars import ContextVar
 
 import numpy as np
 from numpy.typing import NDArray
 
+from fosp_utils.approx import ApproxSettings
 from fosp_utils.experiment import Job
+from fosp_utils.models import Plant
 from fosp_utils.moga import ObjectiveFn
+from fosp_utils.scenario import Scenario
 
-__all__ = ["loop_objective"]
+__all__ = ["loop_objective", "score_designs", "simulations_on"]
+
+_POPULATIONS: ContextVar[Executor | None] = ContextVar("fosp_utils_populations", default=None)
+
+
+@contextmanager
+def simulations_on(executor: Executor | None) -> Iterator[None]:
+    """Within this block (this thread), objectives score their populations on ``executor``.
+
+    ``None`` scores them here, as outside any such block.
+    """
+    token = _POPULATIONS.set(executor)
+    try:
+        yield
+    finally:
+        _POPULATIONS.reset(token)
+
+
+def score_designs(
+    designs: NDArray[np.float64], plant: Plant, model: Plant | None, method: str,
+    scenario: Scenario, approx: ApproxSettings | None, measures: tuple[str, str],
+) -> NDArray[np.float64]:
+    """The two ``measures`` of each row ``kp, ki, lam, chi`` of ``designs``, shape ``(m, 2)``.
+
+    One :func:`fosp_utils.batch.evaluate_batch` call; an unstable design
+    scores ``inf`` in both columns.
+    """
+    # Imported here so that spawned workers pay for the simulator only when
+    # a job uses it.
+    from fosp_utils.batch import evaluate_batch
+
+    first, second = measures
+    evs = evaluate_batch(designs, plant=plant, model=model, method=method, scenario=scenario,
+                         approx_settings=approx)
+    return np.array([(getattr(ev, first), getattr(ev, second)) if ev.stable
+                     else (math.inf, math.inf) for ev in evs], dtype=float).reshape(-1, 2)
 
 
 def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) -> ObjectiveFn:
@@ -40,14 +93,12 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
         ``f(X) -> F`` of shape ``(m, 2)``; an unstable design scores ``inf``
         in both columns.
     """
-    # Imported here so that spawned workers pay for the simulator only when
-    # a job uses it.
-    from fosp_utils.batch import evaluate_batch
+    from fosp_utils.exact import CHUNK
 
     first, second = measures
-    plant, model, chi, method, scenario = job.plant, job.model, job.chi, job.method, job.scenario
-    approx = job.approx
-
+    args = (job.plant, job.model, job.method, job.scenario, job.approx, (first, second))
+    chi = job.chi
+    where = _POPULATIONS.get()
     # The objective is a pure function of the design, and a GA proposes the
     # same design more than once (a crossover of two copies of one parent, a
     # mutation clipped back to a bound): about 4 % of the paper sweep's
@@ -65,20 +116,24 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
         if todo:
             rows = np.fromiter(todo.values(), dtype=np.intp, count=len(todo))
             designs = np.column_stack([X[rows, :3], np.full(len(rows), chi)])
-            # One batched call per population: the engine shares the grid, plant
-            # and model work across designs and gives each design the floats
-            # evaluate() would, whatever the batch around it (tests/batch_test.py).
             try:
-                evs = evaluate_batch(designs, plant=plant, model=model, method=method,
-                                     scenario=scenario, approx_settings=approx)
+                if where is None:
+                    # One batched call per population: the engine shares the grid,
+                    # plant and model work across designs.
+                    F = score_designs(designs, *args)
+                else:
+                    k = where.parts(len(designs)) if hasattr(where, "parts") else -(
+                        -len(designs) // CHUNK)
+                    futures = [where.submit(score_designs, p, *args)
+                               for p in np.array_split(designs, max(1, min(k, len(designs))))]
+                    F = np.vstack([fut.result() for fut in futures])
             except Exception as e:
                 raise RuntimeError(
                     f"evaluate_batch failed for {len(rows)} designs at chi={chi!r}, "
-                    f"method={method!r}"
+                    f"method={job.method!r}"
                 ) from e
-            for key, ev in zip(todo, evs, strict=True):
-                scores[key] = ((getattr(ev, first), getattr(ev, second)) if ev.stable
-                               else (math.inf, math.inf))
+            for key, pair in zip(todo, F, strict=True):
+                scores[key] = (float(pair[0]), float(pair[1]))
         return np.array([scores[key] for key in keys], dtype=float).reshape(len(keys), 2)
 
     return f

@@ -5,7 +5,7 @@ The pieces live one layer each, importing only downwards:
 - :mod:`fosp_utils.experiment`: jobs, seeds, the chi grid, the objectives;
 - :mod:`fosp_utils.store`: the result file format (documented there),
   strict encoding, atomic writes, the rule for a usable file, the locks;
-- :mod:`fosp_utils.executors`: in-process and local process-pool executors;
+- :mod:`fosp_utils.executors`: in-process, local process-pool and shared-pool executors;
 - this module: :func:`run_sweep`, which ties them together, and the names
   the command line and :mod:`fosp_utils.results` use;
 - :mod:`fosp_utils.cluster`: the dask.distributed executor.
@@ -45,6 +45,7 @@ from fosp_utils.executors import (
     JobExecutor,
     JobRun,
     ProcessPoolJobExecutor,
+    SharedPoolExecutor,
     compute_job,
     single_thread_env,
 )
@@ -89,6 +90,7 @@ __all__ = [
     "JobExecutor",
     "InProcessExecutor",
     "ProcessPoolJobExecutor",
+    "SharedPoolExecutor",
     "make_jobs",
     "job_grid",
     "job_seed",
@@ -227,7 +229,7 @@ def run_sweep(
     executor : JobExecutor or None
         Where the jobs run, e.g. :class:`fosp_utils.cluster.DaskExecutor`;
         it is left open for the caller to close. Default: a
-        :class:`ProcessPoolJobExecutor` of ``workers`` processes (or an
+        :class:`SharedPoolExecutor` of ``workers`` processes (or an
         :class:`InProcessExecutor`, see ``in_process``), closed at the end.
     retries : int
         Resubmissions of a job whose attempt failed (>= 0; default 2).
@@ -269,7 +271,7 @@ def run_sweep(
             if in_process is None:
                 in_process = workers == 1
             executor = stack.enter_context(
-                InProcessExecutor() if in_process else ProcessPoolJobExecutor(workers, context))
+                InProcessExecutor() if in_process else SharedPoolExecutor(workers, context))
         run.executor = executor
         try:
             for r in executor.map_unordered(run.candidates(jobs, first=True), retries=retries):

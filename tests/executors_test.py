@@ -46,11 +46,21 @@ def _alive(pid):
     return state != "Z"
 
 
-def _start_cli(out, *extra):
+# Toy jobs run whole in the workers; simulated ones ("evaluate") run their GA
+# in threads of the CLI and send their populations to the workers
+# (executors.SharedPoolExecutor). Both must stop cleanly.
+_SWEEPS = {
+    "toy": (["--objective", "toy", "--seeds", "30", "--pop", "200", "--gens", "40"],
+            dict(objective="toy", settings=GASettings(pop_size=200, generations=40)), 30),
+    "evaluate": (["--seeds", "20", "--pop", "12", "--gens", "6"],
+                 dict(settings=GASettings(pop_size=12, generations=6)), 20),
+}
+
+
+def _start_cli(out, *extra, kind="toy"):
     # Long enough jobs that workers are busy when the signal arrives.
-    args = [sys.executable, "-m", "fosp_utils", "sweep", "--objective", "toy", "--chi", "0.4",
-            "1.2", "--seeds", "30", "--pop", "200", "--gens", "40", "--workers", "2",
-            "--no-progress", "--out", str(out), *extra]
+    args = [sys.executable, "-m", "fosp_utils", "sweep", *_SWEEPS[kind][0], "--chi", "0.4",
+            "1.2", "--workers", "2", "--no-progress", "--out", str(out), *extra]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
 
@@ -71,8 +81,9 @@ def _workers(pid):
 
 
 @pytest.mark.slow
-def test_workers_exit_when_the_cli_is_killed(tmp_path):
-    proc = _start_cli(tmp_path)
+@pytest.mark.parametrize("kind", ["toy", "evaluate"])
+def test_workers_exit_when_the_cli_is_killed(tmp_path, kind):
+    proc = _start_cli(tmp_path, kind=kind)
     try:
         kids = _workers(proc.pid)
         time.sleep(1.0)  # let the workers start computing
@@ -85,9 +96,10 @@ def test_workers_exit_when_the_cli_is_killed(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("kind", ["toy", "evaluate"])
 @pytest.mark.parametrize(("sig", "status"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status):
-    proc = _start_cli(tmp_path)
+def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status, kind):
+    proc = _start_cli(tmp_path, kind=kind)
     kids = _workers(proc.pid)
     _wait_for(lambda: list(tmp_path.rglob("chi*_seed*.json")))  # some jobs finished
     proc.send_signal(sig)
@@ -99,8 +111,8 @@ def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status):
     _wait_for(lambda: not any(_alive(k) for k in kids), timeout=20)
     files = list(tmp_path.rglob("chi*_seed*.json"))
     assert files and not list(tmp_path.rglob(".tmp-*"))
-    jobs = {j.path(tmp_path): j for j in experiment.job_grid(
-        (0.4, 1.2), 30, objective="toy", settings=GASettings(pop_size=200, generations=40))}
+    _, grid, seeds = _SWEEPS[kind]
+    jobs = {j.path(tmp_path): j for j in experiment.job_grid((0.4, 1.2), seeds, **grid)}
     for p in files:
         assert store.inspect(jobs[p], p).status == "cached"
     assert "interrupted by" in (tmp_path / "sweep.log").read_text()
@@ -112,3 +124,36 @@ def test_compute_job_is_executor_independent():
     with executors.ProcessPoolJobExecutor(1) as ex:
         b = next(ex.map_unordered([job])).result.document
     assert a == b
+
+
+def _files(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*.json"))}
+
+
+def test_simulated_jobs_give_the_same_bytes_on_every_local_executor(tmp_path):
+    # The shared pool scores each job's populations in parts, in other
+    # processes, interleaved with other jobs; gamultiobj's GA runs in threads
+    # here and nsga2's whole in a worker. None of it may change a byte.
+    from fosp_utils import sweep
+
+    small = GASettings(pop_size=10, generations=3)
+    jobs = [*experiment.job_grid((0.6, 1.4), 2, settings=small),
+            *experiment.job_grid((1.0,), 1, settings=GASettings(engine="nsga2", pop_size=8,
+                                                               generations=2))]
+    sweep.run_sweep(jobs, tmp_path / "here", workers=1, progress=False)
+    with executors.SharedPoolExecutor(2, in_flight=3) as ex:
+        sweep.run_sweep(jobs, tmp_path / "shared", executor=ex, progress=False)
+    with executors.ProcessPoolJobExecutor(2) as ex:
+        sweep.run_sweep(jobs, tmp_path / "pool", executor=ex, progress=False)
+    here = _files(tmp_path / "here")
+    assert len(here) == 5
+    assert _files(tmp_path / "shared") == here == _files(tmp_path / "pool")
+
+
+def test_one_simulated_job_splits_its_populations_over_the_workers():
+    ex = executors.SharedPoolExecutor(3)
+    assert ex.parts(30) == 2 and ex.parts(40) == 3 and ex.parts(5) == 1  # parts of <= CHUNK
+    ex._active = 3  # as many jobs as workers: one part each
+    assert ex.parts(30) == 1
+    with pytest.raises(ValueError, match="in_flight"):
+        executors.SharedPoolExecutor(2, in_flight=0)
