@@ -79,9 +79,29 @@ def nondominated_rank(F: ArrayLike) -> NDArray[np.int64]:
 
 
 def nondominated_mask(F: ArrayLike) -> NDArray[np.bool_]:
-    """True for rows of ``F`` that no other row dominates."""
+    """True for rows of ``F`` that no other row dominates (``inf`` allowed, NaN not).
+
+    Two objectives take ``O(m log m)``: sorted by ``(f1, f2)``, a row is
+    dominated exactly when a row before its group of identical rows has an
+    ``f2`` no larger (every such row has ``f1`` no larger, and differs from
+    it). Other shapes compare every pair. A GA job's archive (630 designs in
+    the paper's sweep) took 25 ms by pairs.
+    """
     F = np.asarray(F, dtype=float)
-    return ~_dominance_matrix(F).any(axis=0)
+    if F.ndim != 2 or F.shape[1] != 2 or len(F) < 2:
+        return ~_dominance_matrix(F.reshape(len(F), -1)).any(axis=0)
+    order = np.lexsort((F[:, 1], F[:, 0]))
+    f1, f2 = F[order, 0], F[order, 1]
+    starts = np.flatnonzero(np.r_[True, (f1[1:] != f1[:-1]) | (f2[1:] != f2[:-1])])
+    group = np.cumsum(np.isin(np.arange(len(f1)), starts)) - 1
+    best_before = np.r_[np.inf, np.minimum.accumulate(f2)[starts[1:] - 1]]
+    # A group after the first sees at least one earlier row, so "<= inf" can
+    # dominate there; the first group sees none.
+    dominated = best_before[group] <= f2
+    dominated[: starts[1] if len(starts) > 1 else len(f1)] = False
+    out = np.empty(len(F), dtype=bool)
+    out[order] = ~dominated
+    return out
 
 
 def _front_crowding(data: NDArray[np.float64]) -> NDArray[np.float64]:

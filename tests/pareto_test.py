@@ -111,3 +111,15 @@ def test_crowding_distance_equals_deap_when_each_objective_spans_zero_to_one():
     F[1] = 1.0, 0.0
     got = pareto.crowding_distance(rng.random((10, 3)), F, np.ones(10, dtype=np.int64))
     assert np.allclose(got, _deap_crowding(F), rtol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_two_objective_mask_equals_the_definition_with_ties_and_inf(seed):
+    # The O(m log m) path against a double loop over the definition of dominance.
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 60))
+    F = rng.integers(0, 6, size=(m, 2)).astype(float)  # many ties
+    F[rng.random(m) < 0.2] = np.inf  # unstable designs
+    F[rng.random(m) < 0.1, 1] = np.inf
+    ref = [not any(all(F[j] <= F[i]) and any(F[j] < F[i]) for j in range(m)) for i in range(m)]
+    assert pareto.nondominated_mask(F).tolist() == ref
