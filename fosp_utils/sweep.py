@@ -91,6 +91,8 @@ __all__ = [
     "InProcessExecutor",
     "ProcessPoolJobExecutor",
     "SharedPoolExecutor",
+    "SHARED_POOL_OVERHEAD",
+    "local_executor",
     "make_jobs",
     "job_grid",
     "job_seed",
@@ -104,6 +106,29 @@ __all__ = [
     "write_result",
     "read_result",
 ]
+
+
+#: What a job costs the sweep's own process on the shared pool (its GA steps,
+#: the hand-offs of its populations, its result document), relative to its
+#: simulations: about 0.07 on the paper's jobs (measured 2026-12-18).
+SHARED_POOL_OVERHEAD = 0.07
+
+
+def local_executor(n_jobs: int | None, workers: int, context: str = "spawn") -> JobExecutor:
+    """The local executor :func:`run_sweep` uses for ``n_jobs`` jobs on ``workers`` processes.
+
+    Whole jobs on a :class:`ProcessPoolJobExecutor` take ``ceil(J / W)``
+    rounds of ``W`` jobs, so the last round may leave workers idle; a
+    :class:`SharedPoolExecutor` keeps every worker busy to the end but costs
+    this process :data:`SHARED_POOL_OVERHEAD` of each job. The shared pool is
+    chosen when it saves time, ``ceil(J / W) W > (1 + overhead) J``: a sweep
+    of one job (then both cores work on it), the paper's 9 jobs on 2 workers
+    (10 > 9.63); not the 21-seed study's 189 (190 < 202), nor an unknown count.
+    """
+    if n_jobs is not None and n_jobs > 0 and (
+            math.ceil(n_jobs / workers) * workers > (1 + SHARED_POOL_OVERHEAD) * n_jobs):
+        return SharedPoolExecutor(workers, context)
+    return ProcessPoolJobExecutor(workers, context)
 
 
 def run_job(job: Job, out: str | os.PathLike[str]) -> tuple[int, float]:
@@ -228,8 +253,8 @@ def run_sweep(
         uses the pool.
     executor : JobExecutor or None
         Where the jobs run, e.g. :class:`fosp_utils.cluster.DaskExecutor`;
-        it is left open for the caller to close. Default: a
-        :class:`SharedPoolExecutor` of ``workers`` processes (or an
+        it is left open for the caller to close. Default:
+        :func:`local_executor` of ``workers`` processes (or an
         :class:`InProcessExecutor`, see ``in_process``), closed at the end.
     retries : int
         Resubmissions of a job whose attempt failed (>= 0; default 2).
@@ -271,7 +296,7 @@ def run_sweep(
             if in_process is None:
                 in_process = workers == 1
             executor = stack.enter_context(
-                InProcessExecutor() if in_process else SharedPoolExecutor(workers, context))
+                InProcessExecutor() if in_process else local_executor(run.n_jobs, workers, context))
         run.executor = executor
         try:
             for r in executor.map_unordered(run.candidates(jobs, first=True), retries=retries):

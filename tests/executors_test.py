@@ -49,18 +49,22 @@ def _alive(pid):
 # Toy jobs run whole in the workers; simulated ones ("evaluate") run their GA
 # in threads of the CLI and send their populations to the workers
 # (executors.SharedPoolExecutor). Both must stop cleanly.
+# (CLI arguments, job_grid arguments). 5 simulated jobs on 2 workers: the
+# shared pool (sweep.local_executor), whose jobs all finish near the end.
 _SWEEPS = {
-    "toy": (["--objective", "toy", "--seeds", "30", "--pop", "200", "--gens", "40"],
-            dict(objective="toy", settings=GASettings(pop_size=200, generations=40)), 30),
-    "evaluate": (["--seeds", "20", "--pop", "12", "--gens", "6"],
-                 dict(settings=GASettings(pop_size=12, generations=6)), 20),
+    "toy": (["--objective", "toy", "--chi", "0.4", "1.2", "--seeds", "30", "--pop", "200",
+             "--gens", "40"],
+            dict(chis=(0.4, 1.2), seeds=30, objective="toy",
+                 settings=GASettings(pop_size=200, generations=40))),
+    "evaluate": (["--chi", "0.4", "--seeds", "5", "--pop", "30", "--gens", "30"],
+                 dict(chis=(0.4,), seeds=5, settings=GASettings(pop_size=30, generations=30))),
 }
 
 
 def _start_cli(out, *extra, kind="toy"):
     # Long enough jobs that workers are busy when the signal arrives.
-    args = [sys.executable, "-m", "fosp_utils", "sweep", *_SWEEPS[kind][0], "--chi", "0.4",
-            "1.2", "--workers", "2", "--no-progress", "--out", str(out), *extra]
+    args = [sys.executable, "-m", "fosp_utils", "sweep", *_SWEEPS[kind][0], "--workers", "2",
+            "--no-progress", "--out", str(out), *extra]
     return subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True)
 
@@ -101,7 +105,10 @@ def test_workers_exit_when_the_cli_is_killed(tmp_path, kind):
 def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status, kind):
     proc = _start_cli(tmp_path, kind=kind)
     kids = _workers(proc.pid)
-    _wait_for(lambda: list(tmp_path.rglob("chi*_seed*.json")))  # some jobs finished
+    if kind == "toy":
+        _wait_for(lambda: list(tmp_path.rglob("chi*_seed*.json")))  # some jobs finished
+    else:
+        time.sleep(1.0)  # the jobs progress together: signal while they run
     proc.send_signal(sig)
     _, err = proc.communicate(timeout=TIMEOUT)
     assert proc.returncode == status, err
@@ -110,9 +117,8 @@ def test_signal_ends_the_sweep_with_finished_jobs_saved(tmp_path, sig, status, k
     assert "Traceback" not in err
     _wait_for(lambda: not any(_alive(k) for k in kids), timeout=20)
     files = list(tmp_path.rglob("chi*_seed*.json"))
-    assert files and not list(tmp_path.rglob(".tmp-*"))
-    _, grid, seeds = _SWEEPS[kind]
-    jobs = {j.path(tmp_path): j for j in experiment.job_grid((0.4, 1.2), seeds, **grid)}
+    assert (files or kind != "toy") and not list(tmp_path.rglob(".tmp-*"))
+    jobs = {j.path(tmp_path): j for j in experiment.job_grid(**_SWEEPS[kind][1])}
     for p in files:
         assert store.inspect(jobs[p], p).status == "cached"
     assert "interrupted by" in (tmp_path / "sweep.log").read_text()

@@ -359,3 +359,11 @@ def test_approx_settings_enter_the_job_config_and_hash_only_when_given(tmp_path,
         assert exc.value.code == 2
         err = capsys.readouterr().err
         assert "--approx" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_shared_pool_is_chosen_only_where_it_saves_time():
+    # ceil(J / W) W > (1 + overhead) J: an odd small sweep on 2 workers, not 189 jobs.
+    kinds = {j: type(sweep.local_executor(j, 2)).__name__ for j in (1, 2, 4, 9, 189, None)}
+    assert kinds == {1: "SharedPoolExecutor", 2: "ProcessPoolJobExecutor",
+                     4: "ProcessPoolJobExecutor", 9: "SharedPoolExecutor",
+                     189: "ProcessPoolJobExecutor", None: "ProcessPoolJobExecutor"}
