@@ -316,5 +316,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog} {args.command}: error: {e}\n")
 
 
+#: After an interrupt, the longest the interpreter's exit may take (seconds).
+EXIT_GRACE_SECONDS = 10.0
+
 if __name__ == "__main__":
-    sys.exit(main())
+    status = main()
+    if status > 128:
+        # Interrupted (SIGINT, SIGTERM): every finished job is saved and the
+        # workers were killed. The interpreter's exit handlers join the process
+        # pool's threads and children, and one of those can be caught
+        # half-started by the signal and never be joined (seen once in a CI
+        # run: the message printed, then a hang). Exit normally, but at most
+        # EXIT_GRACE_SECONDS from now; orphaned workers stop by themselves.
+        import threading
+
+        timer = threading.Timer(EXIT_GRACE_SECONDS, os._exit, args=(status,))
+        timer.daemon = True
+        timer.start()
+    sys.exit(status)
