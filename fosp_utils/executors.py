@@ -349,10 +349,10 @@ class ProcessPoolJobExecutor(JobExecutor):
         """Queue ``job`` on the pool (restarting it if a worker died)."""
         pool = self._pool or self._start()
         try:
-            return pool.submit(compute_job, job)
+            return _detached(pool.submit(compute_job, job))
         except BrokenProcessPool:
             pool.shutdown(wait=False, cancel_futures=True)
-            return self._start().submit(compute_job, job)
+            return _detached(self._start().submit(compute_job, job))
 
     def _restore_env(self) -> None:
         if self._env is not None:
@@ -375,7 +375,10 @@ class ProcessPoolJobExecutor(JobExecutor):
             for p in list(getattr(pool, "_processes", {}).values()):
                 if p.is_alive():
                     p.kill()
-            pool.shutdown(wait=False, cancel_futures=True)
+            # Not cancel_futures: the pool, now broken, fails every queued
+            # future itself, and in Python 3.11 its thread dies (leaving the
+            # other futures pending, and a traceback) on one already cancelled.
+            pool.shutdown(wait=False)
         self._restore_env()
 
 
