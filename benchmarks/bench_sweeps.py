@@ -49,11 +49,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("what", choices=[*SWEEPS, "book"])
     ap.add_argument("--repeat", type=int, default=1, help="runs (default 1)")
-    ap.add_argument("extra", nargs=argparse.REMAINDER)
-    args = ap.parse_args()
+    args, extra = ap.parse_known_args()  # the rest, after "--", goes to the sweep
     if args.repeat < 1:
         ap.error(f"--repeat must be >= 1, got {args.repeat}")
-    extra = [a for a in args.extra if a != "--"]
+    extra = [a for a in extra if a != "--"]
     times = []
     for _ in range(args.repeat):
         load, loop = os.getloadavg()[0], calibration()

@@ -38,7 +38,12 @@ from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 
 from fosp_utils.experiment import Job, objective_entry, objective_function
-from fosp_utils.store import known_fingerprints, result_document, seed_fingerprints
+from fosp_utils.store import (
+    code_version,
+    known_fingerprints,
+    result_document,
+    seed_fingerprints,
+)
 
 __all__ = [
     "ComputedJob",
@@ -334,12 +339,17 @@ class ProcessPoolJobExecutor(JobExecutor):
         self.name = f"process pool ({workers} workers, {context})"
         self._pool: ProcessPoolExecutor | None = None
         self._env: ExitStack | None = None
+        #: Hash the result code here before the workers start, and give them
+        #: the fingerprints (each worker needs them for its first result).
+        self.seed_workers = True
 
     def _start(self) -> ProcessPoolExecutor:
         if self._env is None:
             self._env = ExitStack()
             self._env.enter_context(_single_threaded_children())
         ctx = multiprocessing.get_context(self.context)
+        if self.seed_workers:
+            code_version()  # fills the fingerprints the workers start with
         self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx,
                                          initializer=_worker_init,
                                          initargs=(known_fingerprints(),))
@@ -430,6 +440,9 @@ class SharedPoolExecutor(JobExecutor):
         self.name = (f"shared process pool ({workers} workers, {context}; "
                      f"up to {in_flight} jobs' GAs in threads here)")
         self._procs = ProcessPoolJobExecutor(workers, context)
+        # Its workers mostly score populations; this process writes the
+        # results and hashes the code meanwhile, not before they start.
+        self._procs.seed_workers = False
         self._threads: ThreadPoolExecutor | None = None
         self._restart = threading.Lock()
         self._active = 0  # jobs whose GA runs in a thread here
@@ -441,6 +454,10 @@ class SharedPoolExecutor(JobExecutor):
             return _detached(_Populations(self).submit(compute_job, job))
         if self._threads is None:
             self._threads = ThreadPoolExecutor(self.capacity, thread_name_prefix="fosp-ga")
+            # Each result document carries the code hash (0.16 s to compute):
+            # compute it now, while the workers start, not when the first
+            # jobs end together.
+            threading.Thread(target=code_version, name="fosp-code-hash", daemon=True).start()
         return self._threads.submit(self._run, job)
 
     def _run(self, job: Job) -> ComputedJob:

@@ -37,6 +37,7 @@ import warnings
 from collections.abc import Iterable, Iterator
 from contextlib import ExitStack
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 from fosp_utils.executors import (
@@ -324,10 +325,16 @@ def run_sweep(
 class _Run:
     """The state of one :func:`run_sweep` call: claims held, outcomes so far."""
 
+    @cached_property
+    def code(self) -> dict[str, str]:
+        # On first need: hashing the result-code modules takes about 0.16 s,
+        # which a fresh sweep on the shared pool spends while its workers run.
+        return code_version()
+
     def __init__(self, out: Path, n_jobs: int | None) -> None:
         self.out, self.n_jobs = out, n_jobs
         self.t0 = time.perf_counter()
-        self.code, self.packages = code_version(), package_versions()
+        self.packages = package_versions()
         self.order: list[Path] = []
         self.seen: set[Path] = set()
         self.outcomes: dict[Path, JobOutcome] = {}
@@ -380,7 +387,9 @@ class _Run:
             if not st.claim(job.filename, block=not first):
                 self.deferred.append(job)  # another live sweep is on it; come back later
                 continue
-            verdict = inspect(job, path, self.code, self.packages)
+            # A missing file needs no code hash (inspect's first rule).
+            verdict = inspect(job, path, self.code if os.path.lexists(path) else None,
+                              self.packages)
             if verdict.status == "cached":
                 st.release(job.filename)
                 self.settle(path, JobOutcome(job, path, "cached", message="" if first else
@@ -395,7 +404,9 @@ class _Run:
                 _log(self.out, f"{status} {job.tag}/{job.filename}: {why}")
             self.held[path] = (job, status, why)
             if not self.checked:
-                self.executor.check(self.code, self.packages)  # type: ignore[union-attr]
+                # Local executors run this very code and check nothing.
+                if type(self.executor).check is not JobExecutor.check:
+                    self.executor.check(self.code, self.packages)  # type: ignore[union-attr]
                 self.checked = True
             yield job
 
