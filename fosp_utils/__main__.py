@@ -316,21 +316,22 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.exit(2, f"{parser.prog} {args.command}: error: {e}\n")
 
 
-#: After an interrupt, the longest the interpreter's exit may take (seconds).
-EXIT_GRACE_SECONDS = 10.0
-
 if __name__ == "__main__":
     status = main()
     if status > 128:
         # Interrupted (SIGINT, SIGTERM): every finished job is saved and the
-        # workers were killed. The interpreter's exit handlers join the process
-        # pool's threads and children, and one of those can be caught
-        # half-started by the signal and never be joined (seen once in a CI
-        # run: the message printed, then a hang). Exit normally, but at most
-        # EXIT_GRACE_SECONDS from now; orphaned workers stop by themselves.
-        import threading
+        # workers were killed. Python 3.11's exit handlers for a killed
+        # process pool race with the pool's own thread (a write to a pipe it
+        # is closing, "Bad file descriptor"), and can wait for ever on a
+        # child caught half-started (seen in CI runs: the message printed,
+        # then a traceback or a hang). So leave at once, after
+        # multiprocessing's own clean-up of its semaphores (finalizers of
+        # priority >= 0; the queue threads' joins, which can block, have
+        # negative priority). Orphaned workers stop by themselves.
+        from multiprocessing import util
 
-        timer = threading.Timer(EXIT_GRACE_SECONDS, os._exit, args=(status,))
-        timer.daemon = True
-        timer.start()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        util._run_finalizers(0)
+        os._exit(status)
     sys.exit(status)

@@ -61,6 +61,8 @@ __all__ = [
 
 #: How often a pool worker checks that its parent is alive.
 PARENT_POLL_SECONDS = 0.25
+#: How long an abort waits for a killed pool's thread to wind up.
+ABORT_JOIN_SECONDS = 5.0
 
 
 @dataclass(frozen=True)
@@ -388,7 +390,13 @@ class ProcessPoolJobExecutor(JobExecutor):
             # Not cancel_futures: the pool, now broken, fails every queued
             # future itself, and in Python 3.11 its thread dies (leaving the
             # other futures pending, and a traceback) on one already cancelled.
+            manager = getattr(pool, "_executor_manager_thread", None)  # shutdown drops it
             pool.shutdown(wait=False)
+            # Let its thread finish closing the pool's pipes now: in Python
+            # 3.11 the interpreter's exit handler writes to one of them, and
+            # fails ("Bad file descriptor") if that thread closes it meanwhile.
+            if manager is not None:
+                manager.join(ABORT_JOIN_SECONDS)
         self._restore_env()
 
 
