@@ -34,7 +34,7 @@ from concurrent.futures import (
     wait,
 )
 from concurrent.futures.process import BrokenProcessPool
-from contextlib import ExitStack, contextmanager
+from contextlib import ExitStack, contextmanager, nullcontext
 from dataclasses import dataclass
 
 from fosp_utils.experiment import Job, objective_entry, objective_function
@@ -89,6 +89,17 @@ _RANDOM_LOCK = threading.Lock()
 THREAD_SAFE_ENGINES = frozenset({"gamultiobj"})
 
 
+@contextmanager
+def _own_random() -> Iterator[None]:
+    """This process's random module for one run: locked, its state restored after."""
+    with _RANDOM_LOCK:
+        state = random.getstate()
+        try:
+            yield
+        finally:
+            random.setstate(state)
+
+
 def compute_job(job: Job) -> ComputedJob:
     """Run one job and return its result document; nothing is written.
 
@@ -99,17 +110,11 @@ def compute_job(job: Job) -> ComputedJob:
     from fosp_utils.moga import run
 
     t0 = time.perf_counter()
-    if job.settings.engine not in THREAD_SAFE_ENGINES:
-        with _RANDOM_LOCK:
-            state = random.getstate()
-            try:
-                res = run(objective_function(job), job.space, job.settings, job.seed)
-            finally:
-                random.setstate(state)
-    else:
-        # gamultiobj draws from its own numpy Generator and never touches the
-        # random module, so several of its runs may share a process
-        # (SharedPoolExecutor runs them in threads).
+    # gamultiobj draws from its own numpy Generator and never touches the
+    # random module, so several of its runs may share a process
+    # (SharedPoolExecutor runs them in threads).
+    guard = nullcontext() if job.settings.engine in THREAD_SAFE_ENGINES else _own_random()
+    with guard:
         res = run(objective_function(job), job.space, job.settings, job.seed)
     doc = result_document(job, res)
     return ComputedJob(doc, len(res.F_eval), time.perf_counter() - t0)
@@ -542,8 +547,8 @@ def _detached(inner: Future[ComputedJob]) -> Future[ComputedJob]:
         try:
             if f.cancelled():
                 outer.cancel()
-            elif f.exception() is not None:
-                outer.set_exception(f.exception())
+            elif (e := f.exception()) is not None:
+                outer.set_exception(e)
             else:
                 outer.set_result(f.result())
         except InvalidStateError:  # outer was cancelled meanwhile

@@ -9,10 +9,9 @@ Where the simulations run
 By default in the calling thread. An executor that runs a job's GA in a
 thread of its own process and the simulations in a pool of worker processes
 (:class:`fosp_utils.executors.SharedPoolExecutor`) sets, for that thread, an
-executor of populations (:func:`simulations_on`): each population is then
-split into ``executor.parts(m)`` parts (by default parts of at most
-:data:`fosp_utils.exact.CHUNK` designs), scored by :func:`score_designs` in
-the workers. A design's scores depend only on the
+executor of populations (:func:`simulations_on`: an executor with a method
+``parts(m)``): each population is then split into ``executor.parts(m)``
+parts, scored by :func:`score_designs` in the workers. A design's scores depend only on the
 design, never on the batch around it (tests/batch_test.py), so the job's
 result is the same bit for bit wherever its simulations ran.
 """
@@ -93,8 +92,6 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
         ``f(X) -> F`` of shape ``(m, 2)``; an unstable design scores ``inf``
         in both columns.
     """
-    from fosp_utils.exact import CHUNK
-
     first, second = measures
     args = (job.plant, job.model, job.method, job.scenario, job.approx, (first, second))
     chi = job.chi
@@ -122,10 +119,8 @@ def loop_objective(job: Job, *, measures: Sequence[str] = ("itae", "energy")) ->
                     # plant and model work across designs.
                     F = score_designs(designs, *args)
                 else:
-                    k = where.parts(len(designs)) if hasattr(where, "parts") else -(
-                        -len(designs) // CHUNK)
                     futures = [where.submit(score_designs, p, *args)
-                               for p in np.array_split(designs, max(1, min(k, len(designs))))]
+                               for p in np.array_split(designs, where.parts(len(designs)))]
                     F = np.vstack([fut.result() for fut in futures])
             except Exception as e:
                 raise RuntimeError(

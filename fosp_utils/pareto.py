@@ -92,13 +92,12 @@ def nondominated_mask(F: ArrayLike) -> NDArray[np.bool_]:
         return ~_dominance_matrix(F.reshape(len(F), -1)).any(axis=0)
     order = np.lexsort((F[:, 1], F[:, 0]))
     f1, f2 = F[order, 0], F[order, 1]
-    starts = np.flatnonzero(np.r_[True, (f1[1:] != f1[:-1]) | (f2[1:] != f2[:-1])])
-    group = np.cumsum(np.isin(np.arange(len(f1)), starts)) - 1
+    new = np.r_[True, (f1[1:] != f1[:-1]) | (f2[1:] != f2[:-1])]  # a group of identical rows
+    group = np.cumsum(new) - 1
+    starts = np.flatnonzero(new)
     best_before = np.r_[np.inf, np.minimum.accumulate(f2)[starts[1:] - 1]]
-    # A group after the first sees at least one earlier row, so "<= inf" can
-    # dominate there; the first group sees none.
-    dominated = best_before[group] <= f2
-    dominated[: starts[1] if len(starts) > 1 else len(f1)] = False
+    # The first group has no earlier row; after it "<= inf" can dominate.
+    dominated = (group > 0) & (best_before[group] <= f2)
     out = np.empty(len(F), dtype=bool)
     out[order] = ~dominated
     return out
